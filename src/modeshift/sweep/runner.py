@@ -55,6 +55,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ..fileio import check_output_dir, describe_mode
 from ..metrics import METRIC_KEYS
 from ..scenario import Scenario, ScenarioError
 from . import store
@@ -252,9 +253,10 @@ def check_out(out: str | Path) -> Path:
         raise InputError(f"--out: got {out!r}; allowed: a directory path", field="--out")
     p = Path(out)
     if p.exists() and not p.is_dir():
-        raise InputError(f"--out {p}: is a file; allowed: a directory (new or written by modeshift sweep)",
+        what = "a file" if p.is_file() else describe_mode(p.stat().st_mode)
+        raise InputError(f"--out {p}: is {what}; allowed: a directory (new or written by modeshift sweep)",
                          field="--out")
-    return p
+    return check_output_dir(p, "--out")
 
 
 def check_chunk(chunk: Any, total_rows: int) -> int:

@@ -45,12 +45,14 @@ import math
 import os
 import re
 import socket
+import stat
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from ..fileio import describe_mode, write_bytes
 
 __all__ = ["MANIFEST", "LOCK", "FORMAT", "META_KEY", "MAX_CHUNK", "MAX_CHUNKS", "chunk_name", "chunk_rows",
            "write_atomic", "encode_chunk", "write_chunk", "read_manifest", "validate_manifest", "write_manifest",
@@ -72,6 +74,7 @@ MAX_CHUNKS = 10_000
 it near 2 MB."""
 
 _REPORT_DIR = "_report"
+_LOCK_MAX_BYTES = 4096
 _HEX64 = re.compile(r"[0-9a-f]{64}")
 _CHUNK_FILE = re.compile(r"part-(\d{6,})\.parquet")
 
@@ -103,21 +106,25 @@ def chunk_rows(manifest: dict[str, Any], i: int) -> tuple[int, int]:
 
 
 def write_atomic(path: Path, write: Any) -> None:
-    """Write ``path`` through a temporary file in the same directory, then rename.
+    """Write ``path`` through a new temporary file in the same directory, then rename (never through a link).
 
     Parameters
     ----------
     path : Path
-        Final file name.
+        Final file name (a symbolic link there is replaced, not followed).
     write : callable
-        ``write(f)`` writes the content into the open binary file ``f``.
+        ``write(f)`` writes the content into the binary file-like object ``f``.
+
+    Raises
+    ------
+    modeshift.fileio.WriteError
+        The file could not be written (one line naming it, e.g. a full disk).
     """
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as f:
-        write(f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    import io
+
+    buf = io.BytesIO()
+    write(buf)
+    write_bytes(path, buf.getvalue(), durable=True)
 
 
 def _chunk_meta(spec_hash: str, i: int, first_row: int, rows: int, chunk_size: int) -> dict[str, Any]:
@@ -526,16 +533,81 @@ class OutputLock:
             info = None
         return info if isinstance(info, dict) else {"pid": "?", "host": "?", "started": "?"}
 
+    def _refuse(self, what: str) -> InputError:
+        return InputError(f"--out {self.out}: {LOCK} {what}; allowed: a lock file that modeshift sweep created "
+                          f"(a regular file holding its pid, host and start time; remove {self.path} if it is not "
+                          "one)", field="--out")
+
+    def _open(self) -> tuple[int, bool]:
+        """Open the lock file without following links: a new file, or an existing regular lock file."""
+        flags = os.O_RDWR | os.O_NOFOLLOW | os.O_CLOEXEC
+        try:
+            return os.open(self.path, flags | os.O_CREAT | os.O_EXCL, 0o644), True
+        except FileExistsError:
+            pass  # a lock left by a run that died, one held by a running run, or something else: checked below
+        except OSError as exc:
+            raise InputError(f"--out {self.out}: cannot create its lock {self.path} ({exc.strerror or exc}); "
+                             "allowed: a writable directory", field="--out") from None
+        try:
+            st = os.lstat(self.path)
+        except FileNotFoundError:
+            return self._open()  # released and removed meanwhile: create it
+        except OSError as exc:
+            raise self._refuse(f"cannot be examined ({exc.strerror or exc})") from None
+        if not stat.S_ISREG(st.st_mode):
+            raise self._refuse(f"is {describe_mode(st.st_mode)}")
+        try:
+            return os.open(self.path, flags | os.O_NONBLOCK), False
+        except FileNotFoundError:
+            return self._open()
+        except OSError as exc:
+            raise self._refuse(f"cannot be opened without following links ({exc.strerror or exc})") from None
+
+    def _check_open(self, fd: int, created: bool) -> None:
+        """The open file must be a regular file with one link, owned by this user (else close it and refuse)."""
+        st = os.fstat(fd)
+        problem = None
+        if not stat.S_ISREG(st.st_mode):
+            problem = f"is {describe_mode(st.st_mode)}"
+        elif st.st_nlink != 1:
+            problem = f"has {st.st_nlink} hard links (another file's name)"
+        elif hasattr(os, "getuid") and st.st_uid != os.getuid():
+            problem = f"belongs to another user (uid {st.st_uid})"
+        elif not created and st.st_size > _LOCK_MAX_BYTES:
+            problem = f"has {st.st_size} bytes"
+        if problem is not None:
+            os.close(fd)
+            raise self._refuse(problem)
+
+    def _check_content(self, fd: int) -> None:
+        """An existing lock file must be empty or hold exactly what :meth:`acquire` writes (else refuse)."""
+        os.lseek(fd, 0, os.SEEK_SET)
+        blob = os.read(fd, _LOCK_MAX_BYTES + 1)
+        if not blob:
+            return  # a run that died between creating and writing it
+        try:
+            info = json.loads(blob.decode())
+        except (UnicodeDecodeError, json.JSONDecodeError):
+            info = None
+        ok = (isinstance(info, dict) and sorted(info) == ["host", "pid", "started"]
+              and isinstance(info["pid"], int) and not isinstance(info["pid"], bool)
+              and isinstance(info["host"], str) and isinstance(info["started"], str))
+        if not ok:
+            os.close(fd)
+            raise self._refuse("holds something else than a lock modeshift sweep wrote")
+
     def acquire(self) -> OutputLock:
-        """Take the lock or raise :class:`InputError` (``--out``: another run writes here)."""
+        """Take the lock or raise :class:`InputError` (``--out``: another run writes here, or ``_lock`` is not one).
+
+        The lock file is opened without following links (``O_NOFOLLOW``; ``O_CREAT | O_EXCL`` when it is new)
+        and must be a regular file with one link, owned by this user; an existing one must be empty or hold
+        a lock's pid, host and start time.  Anything else is refused without being written.
+        """
         import fcntl
 
         while True:
-            try:
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-            except OSError as exc:
-                raise InputError(f"--out {self.out}: cannot create its lock {self.path} ({exc.strerror or exc}); "
-                                 "allowed: a writable directory", field="--out") from None
+            fd, created = self._open()
+            self._check_open(fd, created)
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError as exc:
@@ -549,12 +621,14 @@ class OutputLock:
                 raise InputError(f"--out {self.out}: cannot lock {self.path} ({exc.strerror or exc}); allowed: a "
                                  "directory on a file system with file locks", field="--out") from None
             try:  # the file may have been released and removed between our open and our lock: start again
-                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+                same = os.stat(self.path, follow_symlinks=False).st_ino == os.fstat(fd).st_ino
             except FileNotFoundError:
                 same = False
             if same:
                 break
             os.close(fd)
+        if not created:
+            self._check_content(fd)
         self._fd = fd
         old = self._read(fd)
         if old and self.notice is not None:
