@@ -239,13 +239,16 @@ def read_input_bytes(path: Any, option: str, *, max_bytes: int, what: str = "a f
     return blob
 
 
-def make_dir(path: str | Path) -> Path:
+def make_dir(path: str | Path, *, named_by_user: bool = False) -> Path:
     """Create a folder (and its missing parents); an existing one must be a folder, not a link to one.
 
     Parameters
     ----------
     path : str or Path
         The folder, e.g. ``OUT/figures``.
+    named_by_user : bool
+        The folder the user named (``--out``): a link to a folder is then the user's choice and allowed.
+        A sub-folder a command names inside its output folder must not be a link.
 
     Raises
     ------
@@ -260,7 +263,7 @@ def make_dir(path: str | Path) -> Path:
     except OSError as exc:
         raise WriteError(f"cannot create the folder {p}: {exc.strerror or exc}", field=str(p)) from None
     if st is not None:
-        if stat.S_ISDIR(st.st_mode):
+        if stat.S_ISDIR(st.st_mode) or (named_by_user and stat.S_ISLNK(st.st_mode) and p.is_dir()):
             return p
         raise WriteError(f"cannot write into {p}: it is {describe_mode(st.st_mode)}, not a folder; allowed: a "
                          "folder (modeshift does not write through links)", field=str(p))

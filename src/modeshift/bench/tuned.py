@@ -35,6 +35,7 @@ from importlib import resources
 from pathlib import Path
 
 from ..errors import InputError
+from ..fileio import MAX_TUNED_BYTES, check_output_file, make_dir, read_input_bytes, write_text
 
 __all__ = ["TUNED_VERSION", "TunedEntry", "TunedError", "load_tuned", "ENTRY_ORDER", "UNTUNED_NOTES",
            "entry_name", "untuned_entries", "merge_entries", "write_tuned", "tuned_text"]
@@ -159,14 +160,9 @@ def write_tuned(path: str | Path, entries: Iterable[TunedEntry], version: str = 
     TunedError
         An existing file that cannot be read, or of another version.
     """
-    p = Path(path)
-    if p.is_dir():
-        raise TunedError(f"--write: {str(p)!r} is a folder; give the path of a tuned .toml file")
+    p = check_output_file(path, "--write", max_bytes=MAX_TUNED_BYTES)
     if p.exists():
-        try:
-            meta = tomllib.loads(p.read_text()).get("meta", {})
-        except tomllib.TOMLDecodeError as exc:
-            raise TunedError(f"tuned: {p.name} is not valid TOML ({exc})") from None
+        meta = _read_doc(p, "--write").get("meta", {})
         if isinstance(meta, dict) and meta.get("version", version) != version:
             raise TunedError(f"--write: {p.name} holds version {meta.get('version')!r}; allowed: a file of "
                              f"{version} or a new path")
@@ -174,13 +170,25 @@ def write_tuned(path: str | Path, entries: Iterable[TunedEntry], version: str = 
     else:
         old = untuned_entries()
     out = merge_entries(old, entries)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text(tuned_text(out, version, scenario, header), encoding="utf-8")
+    make_dir(p.parent, named_by_user=True)
+    write_text(p, tuned_text(out, version, scenario, header))
     return out
 
 
 class TunedError(InputError):
     """A tuned file that cannot be read: the message names the entry and field."""
+
+
+def _read_doc(p: Path, option: str) -> dict:
+    """The TOML of a tuned file: a regular file of at most :data:`~modeshift.fileio.MAX_TUNED_BYTES`."""
+    blob = read_input_bytes(p, option, max_bytes=MAX_TUNED_BYTES, what="a tuned TOML file")
+    try:
+        return tomllib.loads(blob.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise TunedError(f"tuned: {p.name} is not UTF-8 text (byte {blob[exc.start]:#04x} at offset {exc.start})"
+                         ) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise TunedError(f"tuned: {p.name} is not valid TOML ({exc})") from None
 
 
 @dataclass(frozen=True)
@@ -236,14 +244,18 @@ def load_tuned(version: str = TUNED_VERSION, path: str | Path | None = None) -> 
         Missing file, bad TOML, a missing or ill-typed field, a duplicate name or an unknown strategy.
     """
     from ..control.registry import STRATEGY_SPECS
+    from .cost import COST_VERSIONS
 
     p = Path(path) if path is not None else _tuned_path(version)
-    if not p.is_file():
+    if not p.exists():
         raise TunedError(f"--tuned: no file {str(p)!r} (shipped versions: {TUNED_VERSION})")
-    try:
-        doc = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise TunedError(f"tuned: {p.name} is not valid TOML ({exc})") from None
+    doc = _read_doc(p, "--tuned")
+    meta = doc.get("meta")
+    got = meta.get("version") if isinstance(meta, dict) else None
+    if got not in COST_VERSIONS:
+        what = "missing" if got is None else f"got {got!r}"
+        raise TunedError(f"tuned: {p.name}: [meta] version: {what}; allowed: {', '.join(map(repr, COST_VERSIONS))} "
+                         "(the cost version the gains were tuned by)")
     entries = doc.get("entry")
     if not isinstance(entries, list) or not entries:
         raise TunedError(f"tuned: {p.name} has no [[entry]] tables")
@@ -266,7 +278,12 @@ def load_tuned(version: str = TUNED_VERSION, path: str | Path | None = None) -> 
         if not isinstance(values, Mapping):
             raise TunedError(f"{where} ({name}): 'values' must be a table of field = number")
         vals: dict[str, float] = {}
+        tunable = STRATEGY_SPECS[strategy].tunable
         for k, v in values.items():
+            if k not in tunable:
+                allowed = ", ".join(tunable) if tunable else f"none ({strategy} has no tunable gains)"
+                raise TunedError(f"{where} ({name}): values.{k}: not a tunable gain of {strategy} (a fair entry "
+                                 f"tunes only its strategy's gains, never the case); allowed: {allowed}")
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise TunedError(f"{where} ({name}): values.{k} must be a finite number, got {v!r}")
             vals[str(k)] = float(v)

@@ -56,20 +56,23 @@ def run(
     Exit code: 0 the transition completed (status ok); 3 it did not (no_lockup, rolled_back, stalled;
     0 with --allow-incomplete); 1 the run failed numerically (failed, event_budget); 2 bad input.
     """
+    from ..fileio import check_output_dir, make_dir, write_text
     from ..metrics import EXTENDED_KEYS
     from ..simulate import INCOMPLETE_STATUSES, simulate, status_meaning
 
     check_format(fmt)
     check_controller(controller)
+    if out is not None:
+        check_output_dir(out, "--out")
     sc = scenario_from_options(scenario, set_)
     res = simulate(sc, controller)
     ext = res.batch.extended
     doc = {"status": res.status, **res.metrics.to_dict(),
            **{k: (None if np.isnan(v[0]) else float(v[0])) for k, v in ext.items()}}
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        res.trajectory.to_csv(out / "trajectory.csv", index=False, float_format="%.10g")
-        (out / "metrics.json").write_text(dump_json(doc) + "\n")
+        make_dir(out, named_by_user=True)
+        write_text(out / "trajectory.csv", res.trajectory.to_csv(index=False, float_format="%.10g"))
+        write_text(out / "metrics.json", dump_json(doc) + "\n")
     incomplete = res.status in INCOMPLETE_STATUSES
     if fmt == "json":
         typer.echo(dump_json(doc))

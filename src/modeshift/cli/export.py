@@ -77,8 +77,10 @@ def codegen_command(
         Output folder.
     """
     from ..export.codegen import generate_controller
+    from ..fileio import check_output_dir
 
     _prepare(controller, ctype)
+    check_output_dir(out, "--out")
     sc = scenario_from_options(scenario, set_)
     code = generate_controller(sc, controller, ctype, limiter)
     _warn(code.warnings)
@@ -119,8 +121,10 @@ def fmu_command(
     """
     from ..export.cbuild import find_compiler
     from ..export.fmu import build_fmu
+    from ..fileio import check_output_dir
 
     _prepare(controller, ctype)
+    check_output_dir(out, "--out")
     sc = scenario_from_options(scenario, set_)
     if find_compiler() is None:
         raise UsageError("fmu: no C compiler found (set CC, or install cc/gcc); the FMU's binary is built here")

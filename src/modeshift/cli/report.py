@@ -210,16 +210,17 @@ def calibrate(
 
     from ..calibrate import calibrate as _calibrate
     from ..calibrate import fitted_scenario, load_targets, parse_free, widened_range
+    from ..fileio import check_output_file, make_dir, write_text
     from ..scenario import field_specs, load_scenario, parse_set
-    from .common import UsageError, check_controller, check_format, dump_json, make_console
+    from .common import check_controller, check_format, dump_json, make_console
 
     check_format(fmt)
     for c in controller or []:
         check_controller(c)
     fr = parse_free(free or [])
     tg = load_targets(targets, controller or None, ignore or [])
-    if write is not None and write.exists() and write.is_dir():
-        raise UsageError(f"--write: {str(write)!r} is a folder; give a .toml file path")
+    if write is not None:
+        check_output_file(write, "--write")
     base = load_scenario(scenario, parse_set(set_ or []))
     parts = ["modeshift", "calibrate", "--scenario", scenario, "--targets", targets]
     for s in set_ or []:
@@ -239,8 +240,8 @@ def calibrate(
     out: dict[str, Any] = {"command": command, **res.to_dict()}
     if write is not None:
         sc = fitted_scenario(base, res, command, targets, name=write.stem)
-        write.parent.mkdir(parents=True, exist_ok=True)
-        write.write_text(sc.to_toml(), encoding="utf-8")
+        make_dir(write.parent, named_by_user=True)
+        write_text(write, sc.to_toml())
         out["written"] = str(write)
     if fmt == "json":
         typer.echo(dump_json(out))
@@ -306,8 +307,9 @@ def _tune_command(cost: str, scenario: str, targets: str, free: list[str] | None
     from ..bench.tuned import TunedEntry, entry_name, write_tuned
     from ..calibrate import parse_free, tunable_free, tune
     from ..control.registry import STRATEGY_SPECS
+    from ..fileio import MAX_TUNED_BYTES, check_output_file
     from ..scenario import load_scenario
-    from .common import UsageError, check_format, dump_json, make_console
+    from .common import UsageError, check_controller, check_format, dump_json, make_console
 
     check_format(fmt)
     check_cost_version(cost)
@@ -324,13 +326,23 @@ def _tune_command(cost: str, scenario: str, targets: str, free: list[str] | None
                          f"{', '.join(n for n, s in STRATEGY_SPECS.items() if s.tunable)} or all")
     if starts is not None and starts < 1:
         raise UsageError(f"--starts: got {starts}; allowed: an integer >= 1")
-    if write is not None and write.is_dir():
-        raise UsageError(f"--write: {str(write)!r} is a folder; give the path of a tuned .toml file")
+    if write is not None:
+        check_output_file(write, "--write", max_bytes=MAX_TUNED_BYTES)
+    if names[0] != "all":
+        check_controller(names[0])
     which = [n for n, s in STRATEGY_SPECS.items() if s.tunable] if names[0] == "all" else names
     if names[0] == "all" and free:
         raise UsageError("--free: not with --controller all (each strategy has its own gains); allowed: one "
                          "--controller NAME")
     frees = {n: (parse_free(free) if free else tunable_free(n)) for n in which}
+    for n, fs in frees.items():
+        tunable = STRATEGY_SPECS[n].tunable
+        for f in fs:
+            if f.key not in tunable:
+                raise UsageError(f"--free {f.key}: not a tunable gain of {n} (fair tuning tunes only the strategy's "
+                                 f"gains, never the car or the case); allowed: "
+                                 f"{', '.join(tunable) if tunable else 'none, ' + n + ' has no tunable gains'}",
+                                 field="--free")
     settings = TUNING if starts is None else replace(TUNING, starts=starts)
     base = load_scenario(NOMINAL_SCENARIO)
     results, entries = [], []

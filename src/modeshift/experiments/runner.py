@@ -12,12 +12,14 @@ reference number, ``paper_<metric>`` beside ours.
 from __future__ import annotations
 
 import csv
+import io
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..fileio import write_text
 from ..metrics import METRIC_KEYS
 from ..scenario import ScenarioBatch, ScenarioError
 from ..simulate import BatchResult, simulate_batch
@@ -140,10 +142,11 @@ def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
         The CSV file to write.
     """
     cols = row_columns(rows)
-    with path.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols)
-        w.writeheader()
-        for r in rows:
-            w.writerow(
-                {k: ("" if r.get(k) is None else (f"{r[k]:.10g}" if isinstance(r[k], float) else r[k])) for k in cols}
-            )
+    fh = io.StringIO(newline="")
+    w = csv.DictWriter(fh, fieldnames=cols)
+    w.writeheader()
+    for r in rows:
+        w.writerow(
+            {k: ("" if r.get(k) is None else (f"{r[k]:.10g}" if isinstance(r[k], float) else r[k])) for k in cols}
+        )
+    write_text(path, fh.getvalue())

@@ -31,6 +31,7 @@ from .. import physics
 from ..control import layout as C
 from ..control.registry import STRATEGY_SPECS
 from ..errors import InputError
+from ..fileio import make_dir, write_text
 from ..scenario import Scenario, ScenarioBatch
 from ..scenario.fields import SPECS
 from ..signals import Mode
@@ -236,13 +237,12 @@ class ControllerCode:
         out : Path
             Output folder.
         """
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "ms_controller.h").write_text(self.header)
-        (out / "ms_controller.c").write_text(self.source)
+        out = make_dir(Path(out), named_by_user=True)
+        write_text(out / "ms_controller.h", self.header)
+        write_text(out / "ms_controller.c", self.source)
         written = [out / "ms_controller.h", out / "ms_controller.c"]
         written += self.emitter.write_extra(out)
-        (out / "Makefile").write_text(self.makefile())
+        write_text(out / "Makefile", self.makefile())
         written.append(out / "Makefile")
         return written
 

@@ -43,6 +43,7 @@ needs ``sqrt`` from the C library (``libm``), OSQP's only libm call.
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 from dataclasses import dataclass
@@ -52,6 +53,7 @@ import numpy as np
 
 from ..control import constrained_mpc as CM
 from ..control.qp import INF
+from ..fileio import make_dir, write_text
 from .csafe import c_array, c_real
 
 __all__ = ["OsqpPart", "QPWorkspace", "check_osqp_version", "osqp_sources", "OSQP_PREFIX", "OSQP_PREFIXES",
@@ -335,7 +337,8 @@ class OsqpPart:
             The files written by modeshift (OSQP's own files are under ``out/osqp``).
         """
         folder = out / "osqp"
-        if folder.exists():
+        if os.path.lexists(folder):
+            make_dir(folder)  # a link or a file there is refused, never followed or removed
             shutil.rmtree(folder)
         T = self.ctype
         rhos, arrays, table, includes = [], [], [], []
@@ -365,8 +368,8 @@ class OsqpPart:
         glue = (_GLUE.replace("@INCLUDES@", "\n".join(includes)).replace("@ARRAYS@", "\n".join(arrays))
                 .replace("@TABLE@", ",\n".join(table))
                 .replace("@BIG@", c_real(INF, T)).replace("@MMAX@", str(max(w.m for w in self.workspaces))))
-        (out / "ms_qp.c").write_text(glue)
-        (out / "ms_qp.h").write_text(_GLUE_H.replace("@NWS@", str(len(self.workspaces))))
+        write_text(out / "ms_qp.c", glue)
+        write_text(out / "ms_qp.h", _GLUE_H.replace("@NWS@", str(len(self.workspaces))))
         return [out / "ms_qp.c", out / "ms_qp.h"]
 
     def _codegen(self, solver, folder: Path, prefix: str) -> None:  # noqa: ANN001 - an osqp.OSQP

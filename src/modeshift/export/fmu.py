@@ -32,7 +32,7 @@ then closes the sample (computing it first if the outputs were not read).  After
 from __future__ import annotations
 
 import hashlib
-import os
+import io
 import subprocess
 import sys
 import tempfile
@@ -41,6 +41,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from ..fileio import make_dir, write_bytes
 from ..scenario import Scenario
 from .cbuild import build_objects, find_compiler, platform_suffix
 from .codegen import CFLAGS, ControllerCode, generate_controller
@@ -618,8 +619,7 @@ def build_fmu(scenario: Scenario, controller: str, out: Path, ctype: str = "doub
     digest = hashlib.sha256((md0 + code.source).encode()).hexdigest()
     guid = "{" + f"{digest[:8]}-{digest[8:12]}-{digest[12:16]}-{digest[16:20]}-{digest[20:32]}" + "}"
     md = model_description(code, ident, float(scenario.sim.duration_s), guid)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_dir(Path(out), named_by_user=True)
     with tempfile.TemporaryDirectory(prefix="modeshift-fmu-") as tmp:
         root = Path(tmp)
         src = root / "sources"
@@ -643,11 +643,11 @@ def build_fmu(scenario: Scenario, controller: str, out: Path, ctype: str = "doub
             o.unlink()
         (root / "modelDescription.xml").write_text(md)
         fmu = out / (ident + ".fmu")
-        tmp_fmu = out / (ident + ".fmu.part")
-        with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zf:
+        blob = io.BytesIO()
+        with zipfile.ZipFile(blob, "w", zipfile.ZIP_DEFLATED) as zf:
             for path in sorted(root.rglob("*")):
                 if path.is_file():
                     zf.write(path, path.relative_to(root).as_posix())
-        os.replace(tmp_fmu, fmu)
+        write_bytes(fmu, blob.getvalue())  # a new file renamed over the FMU, never written through a link
     return FmuBuild(fmu, ident, code, guid)
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import base64
 import csv
+import io
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,6 +34,7 @@ import numpy as np  # noqa: E402
 
 from ..bench.runner import CASE_KEYS, LEADERBOARD_KEYS, BenchResult, EntryRun, case_scenario  # noqa: E402
 from ..bench.suite import Case  # noqa: E402
+from ..fileio import make_dir, save_figure, write_text  # noqa: E402
 from ..jsonio import dump_json  # noqa: E402
 from ..metrics import JERK_LIMITS_M_S3  # noqa: E402
 from .html import _CSS, _e, _num, _table  # noqa: E402
@@ -92,10 +94,10 @@ def _colors(n: int) -> list[Any]:
 
 
 def _save(fig: Any, outdir: Path, stem: str) -> tuple[Path, Path]:
-    outdir.mkdir(parents=True, exist_ok=True)
+    make_dir(outdir)
     png, svg = outdir / f"{stem}.png", outdir / f"{stem}.svg"
-    fig.savefig(png)
-    fig.savefig(svg)
+    save_figure(fig, png)
+    save_figure(fig, svg)
     plt.close(fig)
     return png, svg
 
@@ -194,11 +196,12 @@ def leaderboard_csv_rows(result: BenchResult) -> list[dict[str, Any]]:
 
 
 def _write_csv(path: Path, rows: Sequence[dict[str, Any]], fields: Sequence[str]) -> None:
-    with path.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(fields))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in fields})
+    fh = io.StringIO(newline="")
+    w = csv.DictWriter(fh, fieldnames=list(fields))
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in fields})
+    write_text(path, fh.getvalue())
 
 
 def _img(png: Path, svg: Path, root: Path, number: int, caption: str) -> str:
@@ -309,7 +312,7 @@ def write_html(path: Path, result: BenchResult, figures: Sequence[tuple[Path, Pa
               _table(["package", "version"], [[_e(k), _e(v)] for k, v in versions.items()],
                      attrs=' id="versions-table"'),
               "</body></html>"]
-    path.write_text("\n".join(parts) + "\n", encoding="utf-8")
+    write_text(path, "\n".join(parts) + "\n")
 
 
 def write_bench_outputs(result: BenchResult, out: Path, *, command: str = "modeshift bench",
@@ -334,14 +337,14 @@ def write_bench_outputs(result: BenchResult, out: Path, *, command: str = "modes
     """
     from .reproduce import versions as _versions
 
-    out.mkdir(parents=True, exist_ok=True)
+    make_dir(out, named_by_user=True)
     vers = _versions()
     doc = {**result.to_dict(), "command": command, "versions": vers,
            "entries": [{"name": r.entry.name, "strategy": r.entry.strategy, "values": dict(r.entry.values),
                         "command": r.entry.command, "cost": r.entry.cost, "note": r.entry.note}
                        for r in result.runs]}
     written = [out / "leaderboard.json", out / "leaderboard.csv", out / "cases.csv"]
-    written[0].write_text(dump_json(doc, ensure_ascii=False) + "\n", encoding="utf-8")
+    write_text(written[0], dump_json(doc, ensure_ascii=False) + "\n")
     _write_csv(written[1], leaderboard_csv_rows(result), LEADERBOARD_KEYS)
     _write_csv(written[2], [row for r in result.runs for row in r.case_rows()],
                ("entry", "strategy", "case", "family", "status", *CASE_KEYS))

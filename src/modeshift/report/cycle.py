@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..fileio import make_dir, save_figure, write_text
 from ..metrics import JERK_LIMITS_M_S3
 from ..scenario import Scenario
 
@@ -107,7 +108,7 @@ def cycle_figures(result: Any, temp_limit_C: float, outdir: Path) -> list[tuple[
     ax.set_title(f"{result.trace.name}: speed and modes ({result.controller} on {result.scenario})")
     p = outdir / "cycle_speed_modes.png"
     fig.tight_layout()
-    fig.savefig(p, dpi=110)
+    save_figure(fig, p, dpi=110)
     plt.close(fig)
     files.append(("Speed trace and the driven speed; shaded: the modes the supervisor was in", p))
 
@@ -122,7 +123,7 @@ def cycle_figures(result: Any, temp_limit_C: float, outdir: Path) -> list[tuple[
     a2.set_xlim(0, t[-1])
     fig.tight_layout()
     p = outdir / "cycle_clutch_temperature.png"
-    fig.savefig(p, dpi=110)
+    save_figure(fig, p, dpi=110)
     plt.close(fig)
     files.append(("Clutch plate temperature (lumped thermal model) and the battery's state of charge", p))
 
@@ -143,7 +144,7 @@ def cycle_figures(result: Any, temp_limit_C: float, outdir: Path) -> list[tuple[
     ax.legend(fontsize=8, loc="center right")
     fig.tight_layout()
     p = outdir / "cycle_jerk_histogram.png"
-    fig.savefig(p, dpi=110)
+    save_figure(fig, p, dpi=110)
     plt.close(fig)
     files.append(("Largest |jerk| of each transition (from its start to 0.5 s after its end)", p))
     return files
@@ -161,7 +162,7 @@ def write_cycle_report(result: Any, scenario: Scenario, out: Path) -> Path:
     out : Path
         The folder.
     """
-    out.mkdir(parents=True, exist_ok=True)
+    make_dir(out, named_by_user=True)
     figs = cycle_figures(result, float(scenario.supervisor.clutch_temp_max_C), out)
     rows = "".join(f"<tr><td class='l'>{_e(k)}</td><td>{_e(_num(v))}</td></tr>" for k, v in result.summary.items())
     trs = result.transitions
@@ -183,5 +184,5 @@ def write_cycle_report(result: Any, scenario: Scenario, out: Path) -> Path:
             f"<h2>Transitions</h2><div class='wrap'><table><tr>{head}</tr>{body}</table></div>"
             "</body></html>")
     p = out / "index.html"
-    p.write_text(page, encoding="utf-8")
+    write_text(p, page)
     return p

@@ -23,6 +23,7 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 
 from ..experiments import ExperimentResult, FigureSpec  # noqa: E402
+from ..fileio import make_dir, save_figure  # noqa: E402
 from ..simulate import BatchResult  # noqa: E402
 
 __all__ = ["FigureFile", "CONTROLLER_LABELS", "make_figures", "default_figures"]
@@ -227,7 +228,7 @@ def make_figures(res: ExperimentResult, outdir: Path, used: set[str] | None = No
     -------
     list of FigureFile
     """
-    outdir.mkdir(parents=True, exist_ok=True)
+    make_dir(outdir)
     used = set() if used is None else used
     specs = res.experiment.figures or default_figures()
     out = []
@@ -239,8 +240,8 @@ def make_figures(res: ExperimentResult, outdir: Path, used: set[str] | None = No
             used.add(stem)
             fig = _draw(spec, res)
             png, svg = outdir / f"{stem}.png", outdir / f"{stem}.svg"
-            fig.savefig(png, metadata={"Software": "modeshift"})
-            fig.savefig(svg, metadata={"Date": None, "Creator": "modeshift"})
+            save_figure(fig, png, metadata={"Software": "modeshift"})
+            save_figure(fig, svg, metadata={"Date": None, "Creator": "modeshift"})
             plt.close(fig)
             out.append(FigureFile(spec.number, spec.title, res.experiment.name, png, svg))
     return out

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ..experiments import ExperimentResult
+from ..fileio import write_text
 from ..metrics import METRIC_KEYS
 from ..scenario import Scenario, field_specs
 from .figures import CONTROLLER_LABELS, FigureFile
@@ -314,4 +315,4 @@ def write_html(
         _table(["package", "version"], [[_e(k), _e(v)] for k, v in versions.items()], attrs=' id="versions-table"')
     )
     parts.append("</body></html>")
-    path.write_text("\n".join(parts) + "\n", encoding="utf-8")
+    write_text(path, "\n".join(parts) + "\n")

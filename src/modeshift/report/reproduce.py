@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 
 from ..experiments import Experiment, ExperimentResult, list_experiments, load_experiment, run_experiments, write_csv
+from ..fileio import check_output_dir, make_dir, write_text
 from ..jsonio import dump_json
 from ..paper import TABLE1_TOLERANCE
-from ..scenario import ScenarioError
 from .figures import FigureFile, make_figures
 from .html import write_html
 
@@ -246,9 +246,8 @@ def reproduce(
     """
     t0 = time.perf_counter()
     exps = _load(experiments, scenario)
-    if out.exists() and not out.is_dir():
-        raise ScenarioError(f"--out: {str(out)!r} exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
+    check_output_dir(out, "--out")
+    make_dir(out, named_by_user=True)
     results = run_experiments(exps)
     used: set[str] = set()
     figs: list[FigureFile] = []
@@ -257,10 +256,7 @@ def reproduce(
     figs.sort(key=lambda f: f.number)
     for name, res in results.items():
         write_csv(res.rows, out / f"{name}.csv")
-    (out / "results.json").write_text(
-        dump_json({n: r.rows for n, r in results.items()}, ensure_ascii=False) + "\n",
-        encoding="utf-8",
-    )
+    write_text(out / "results.json", dump_json({n: r.rows for n, r in results.items()}, ensure_ascii=False) + "\n")
     claims = check_claims(results)
     wall = time.perf_counter() - t0
     vers = versions()
@@ -282,5 +278,5 @@ def reproduce(
         "experiments": {n: r.experiment.source for n, r in results.items()},
         "claims": [{"claim": c, "evidence": e, "holds": h} for c, e, h in claims],
     }
-    (out / "meta.json").write_text(json.dumps(meta, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    write_text(out / "meta.json", json.dumps(meta, indent=2, ensure_ascii=False) + "\n")
     return ReproduceOutput(out, results, figs, claims, time.perf_counter() - t0)

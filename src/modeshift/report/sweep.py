@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from ..fileio import make_dir, save_figure
 from ..metrics import JERK_LIMITS_M_S3, METRIC_KEYS
 from ..scenario import ScenarioError, field_specs
 from ..sweep import store
@@ -195,7 +196,7 @@ def heatmap(df: Any, metric: str, x: str, y: str, path: Path, title: str) -> Non
             else:
                 ax.text(c, r, "n/a", ha="center", va="center", fontsize=7, color="0.4")
     fig.tight_layout()
-    fig.savefig(path)
+    save_figure(fig, path)
     plt.close(fig)
 
 
@@ -287,7 +288,7 @@ def histograms(df: Any, path: Path, title: str) -> None:
     import matplotlib.pyplot as plt
 
     fig = histogram_figure(df, title)
-    fig.savefig(path)
+    save_figure(fig, path)
     plt.close(fig)
 
 
@@ -404,7 +405,7 @@ def sweep_report(out: str | Path, *, metrics: list[str] | None = None, top: int 
                       markup=False, highlight=False, soft_wrap=True)
 
     pdir = Path(png_dir) if png_dir is not None else out / "_report"
-    pdir.mkdir(parents=True, exist_ok=True)
+    make_dir(pdir, named_by_user=png_dir is not None)
     figures = []
     hist = pdir / "histograms.png"
     histograms(df, hist, f"{head}; {', '.join(varied)} varied")
