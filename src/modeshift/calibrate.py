@@ -295,10 +295,16 @@ def load_targets(
         origin = "table1"
     else:
         p = Path(source)
-        if not p.is_file():
+        if not p.exists():
             raise ScenarioError(f"--targets: got {str(source)!r}; allowed: table1 or an existing TOML file")
+        from .fileio import MAX_TEXT_INPUT_BYTES, read_input_bytes
+
+        blob = read_input_bytes(p, "--targets", max_bytes=MAX_TEXT_INPUT_BYTES, what="table1 or a TOML file")
         try:
-            data = tomllib.loads(p.read_text(encoding="utf-8"))
+            data = tomllib.loads(blob.decode("utf-8"))
+        except UnicodeDecodeError as exc:
+            raise ScenarioError(f"--targets {p}: not UTF-8 text (byte {blob[exc.start]:#04x} at offset {exc.start})"
+                                ) from None
         except tomllib.TOMLDecodeError as exc:
             raise ScenarioError(f"--targets {p}: not valid TOML: {str(exc).splitlines()[0]}") from None
         scales = data.pop("scale", {})

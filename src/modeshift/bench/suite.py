@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ..fileio import read_input_bytes
 from ..scenario import ScenarioBatch, ScenarioError, field_specs, load_scenario
 from ..scenario.model import toml_value
 
@@ -407,16 +408,16 @@ def load_suite(suite: str | Path = "v1") -> Suite:
     s = str(suite)
     is_path = s.endswith(".toml") or "/" in s or Path(s).is_file()
     p = Path(s) if is_path else _shipped(s)
-    if not p.is_file():
+    if not p.exists():
         if is_path:
             raise SuiteError(f"--suite: no file {s!r}; allowed: a shipped version "
                              f"({', '.join(shipped_versions())}) or a suite file (TOML)", field="--suite")
         raise SuiteError(f"--suite: got {s!r}; allowed: a shipped version ({', '.join(shipped_versions())}) "
                          "or a suite file (TOML)", field="--suite")
-    size = p.stat().st_size
-    if size > MAX_SUITE_BYTES:
-        raise SuiteError(f"--suite: {p} has {size} bytes; allowed: at most {MAX_SUITE_BYTES} (1 MiB)", field="--suite")
-    blob = p.read_bytes()
+    if p.is_file() and p.stat().st_size > MAX_SUITE_BYTES:
+        raise SuiteError(f"--suite: {p} has {p.stat().st_size} bytes; allowed: at most {MAX_SUITE_BYTES} (1 MiB)",
+                         field="--suite")
+    blob = read_input_bytes(p, "--suite", max_bytes=MAX_SUITE_BYTES, what="a suite file (TOML)")
     try:
         text = blob.decode("utf-8")
     except UnicodeDecodeError as exc:

@@ -50,9 +50,10 @@ def render_leaderboard(doc: dict[str, Any], console: Any) -> None:
         Where to print.
     """
     from rich.table import Table
+    from rich.text import Text  # names and paths are shown as written, whatever the console's markup
 
     rows = doc["leaderboard"]
-    t = Table(title=f"Leaderboard, {doc['suite']} ({doc['cases']} cases; gains: {doc['tuned']})")
+    t = Table(title=Text(f"Leaderboard, {doc['suite']} ({doc['cases']} cases; gains: {doc['tuned']})"))
     for c, right in (("entry", False), ("lock-up", True), ("not ok", False), ("jerk med", True),
                      ("jerk worst", True), ("<10", True), ("<17.64", True), ("W_sl med J", True),
                      ("W_sl worst J", True), ("hole med N·m·s", True), ("VDV med", True), ("lock med s", True),
@@ -61,7 +62,7 @@ def render_leaderboard(doc: dict[str, Any], console: Any) -> None:
                      no_wrap=c in ("entry", "lock-up", "not ok", "viol. b/r/s/e"))
     for r in rows:
         not_ok = ", ".join(f"{k} {v}" for k, v in r["not_ok"].items()) or "-"
-        t.add_row(r["name"], f"{r['ok']}/{r['cases']}", not_ok, _fmt(r["jerk_median_m_s3"]),
+        t.add_row(Text(r["name"]), f"{r['ok']}/{r['cases']}", Text(not_ok), _fmt(r["jerk_median_m_s3"]),
                   _fmt(r["jerk_worst_m_s3"]), _pct(r["share_jerk_under_10"]), _pct(r["share_jerk_under_17_64"]),
                   _fmt(r["wsl_median_J"], 3), _fmt(r["wsl_worst_J"], 3), _fmt(r["torque_hole_median_Nms"]),
                   _fmt(r["vdv_median_m_s175"], 3), _fmt(r["lock_time_median_s"], 3),
@@ -122,8 +123,10 @@ def bench_command(
     from .common import UsageError, check_format, dump_json, err_console, make_console
 
     check_format(fmt)
-    if out is not None and out.exists() and not out.is_dir():
-        raise UsageError(f"--out: {str(out)!r} exists and is not a folder; allowed: a folder (created if missing)")
+    if out is not None:
+        from ..fileio import check_output_dir
+
+        check_output_dir(out, "--out")
     s = load_suite(suite)
     fams = s.select(_split(cases), quick=quick)
     entries = load_tuned(path=tuned) if tuned is not None else load_tuned()

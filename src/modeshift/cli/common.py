@@ -26,13 +26,17 @@ __all__ = ["make_console", "console", "err_console", "SCENARIO_OPT", "SET_OPT", 
 
 
 def make_console() -> Console:
-    """Console for tables: the terminal's width, or 160 columns when output goes to a file or a pipe."""
-    probe = Console()
-    return probe if probe.is_terminal else Console(width=160)
+    """Console for tables: the terminal's width, or 160 columns when output goes to a file or a pipe.
+
+    Markup is off: every string (a file name such as ``y[red].csv``, an entry named ``[/bold]x``) is
+    printed as written, in lines, tables and titles alike.
+    """
+    probe = Console(markup=False)
+    return probe if probe.is_terminal else Console(width=160, markup=False)
 
 
 console = make_console()
-err_console = Console(stderr=True, soft_wrap=True)
+err_console = Console(stderr=True, soft_wrap=True, markup=False)
 
 SCENARIO_OPT = typer.Option(
     "paper-2014", "--scenario", "-s",
@@ -144,8 +148,10 @@ def handle_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
                               f"{exc.start}); allowed: files saved as UTF-8", markup=False, highlight=False)
             raise typer.Exit(2) from None
         except OSError as exc:  # an output path that cannot be written, an input that cannot be read
-            where = exc.filename if exc.filename is not None else "path"
-            err_console.print(f"error: {where}: {exc.strerror or exc}", markup=False, highlight=False)
+            where = f"{exc.filename}: " if exc.filename is not None else ""
+            if exc.filename2 is not None:
+                where = f"{exc.filename} -> {exc.filename2}: "
+            err_console.print(f"error: {where}{exc.strerror or exc}", markup=False, highlight=False)
             raise typer.Exit(2) from None
 
     return wrapper

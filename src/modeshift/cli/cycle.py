@@ -99,29 +99,33 @@ def cycle_command(
         ``table`` or ``json``.
     """
     from rich.table import Table
+    from rich.text import Text
 
     from ..cycle import load_trace, run_cycle
+    from ..fileio import check_output_dir, make_dir, write_bytes, write_text
 
     check_format(fmt)
     check_controller(controller)
+    if out is not None:
+        check_output_dir(out, "--out")
     sc = scenario_from_options(scenario, set_)
     trace = load_trace(cycle)
     res = run_cycle(sc, trace, controller, record=out is not None)
     doc = {"cycle": trace.name, "source": trace.source, "controller": controller, "scenario": sc.name,
            **res.summary}
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "results.json").write_text(dump_json(doc) + "\n")
-        res.transitions.to_csv(out / "transitions.csv", index=False, float_format="%.10g")
-        res.trajectory.to_parquet(out / "trajectory.parquet", index=False)
+        make_dir(out, named_by_user=True)
+        write_text(out / "results.json", dump_json(doc) + "\n")
+        write_text(out / "transitions.csv", res.transitions.to_csv(index=False, float_format="%.10g"))
+        write_bytes(out / "trajectory.parquet", res.trajectory.to_parquet(index=False))
         from ..report.cycle import write_cycle_report
 
         write_cycle_report(res, sc, out)
     if fmt == "json":
         typer.echo(dump_json(doc))
     else:
-        t = Table(title=f"{trace.name} ({trace.duration_s:g} s, {trace.distance_m / 1000:.2f} km): {controller} on "
-                  f"{sc.name}: {res.status}")
+        t = Table(title=Text(f"{trace.name} ({trace.duration_s:g} s, {trace.distance_m / 1000:.2f} km): {controller} "
+                             f"on {sc.name}: {res.status}"))
         t.add_column("result")
         t.add_column("value", justify="right")
         for k, label in CYCLE_LABELS.items():

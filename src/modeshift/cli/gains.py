@@ -13,8 +13,8 @@ from __future__ import annotations
 from typing import Any
 
 from rich.console import Console
-from rich.markup import escape
 from rich.table import Table
+from rich.text import Text
 
 __all__ = ["gain_labels", "render_gains", "LAW"]
 
@@ -88,12 +88,12 @@ def render_gains(g: dict[str, list[list[float]]], console: Console) -> None:
     lab = gain_labels(1, 1)
     for name in ("Kx", "Kr"):
         rows, cols = lab["rows"][name], lab["columns"][name]
-        t = Table(title=escape(f"{name} of {LAW} [N m per rad/s]"), title_justify="left")
+        t = Table(title=Text(f"{name} of {LAW} [N m per rad/s]"), title_justify="left")
         t.add_column("", no_wrap=True)
         for c in cols:
-            t.add_column(escape(_PRETTY[c]), justify="right", no_wrap=True)
+            t.add_column(Text(_PRETTY[c]), justify="right", no_wrap=True)
         for rname, row in zip(rows, g[name], strict=True):
-            t.add_row(escape(_PRETTY[rname]), *(f"{x:.6e}" for x in row))
+            t.add_row(Text(_PRETTY[rname]), *(f"{x:.6e}" for x in row))
         console.print(t)
     console.print(
         "x(k) = [Δω_m, Δω_e, ω_m, ω_e]: speed increments over the last sample and speeds of motor and engine; "

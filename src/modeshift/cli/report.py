@@ -119,8 +119,8 @@ def experiment_tables(res: ExperimentResult, width: int) -> list[Table]:
     -------
     list of rich.table.Table
     """
-    from rich.markup import escape
     from rich.table import Table
+    from rich.text import Text
 
     exp = res.experiment
     vary = list(exp.vary)
@@ -147,12 +147,12 @@ def experiment_tables(res: ExperimentResult, width: int) -> list[Table]:
     tables = []
     for idx in groups:
         part = f" (runs {idx[0] + 1}-{idx[-1] + 1} of {len(heads)})" if len(groups) > 1 else ""
-        t = Table(title=escape(title + part), title_justify="left")
-        t.add_column(escape(first_head), justify="left", no_wrap=True, min_width=first_w)
+        t = Table(title=Text(title + part), title_justify="left")
+        t.add_column(Text(first_head), justify="left", no_wrap=True, min_width=first_w)
         for j in idx:
-            t.add_column(escape(heads[j]), justify="right", no_wrap=True)
+            t.add_column(Text(heads[j]), justify="right", no_wrap=True)
         for i, n in enumerate(names):
-            t.add_row(escape(n), *(escape(cells[j][i]) for j in idx))
+            t.add_row(Text(n), *(Text(cells[j][i]) for j in idx))
         tables.append(t)
     return tables
 
@@ -171,7 +171,7 @@ def print_results(
     console : rich.console.Console
         Where to print; its width sets how many runs share one table.
     """
-    from rich.markup import escape
+    from rich.text import Text
 
     for r in results.values():
         for t in experiment_tables(r, console.width):
@@ -179,10 +179,8 @@ def print_results(
     console.print("values of this run; the paper's in brackets where the paper states them (Table 1)",
                   highlight=False)
     for claim, ev, ok in claims:
-        console.print(
-            f"[{'green' if ok else 'red'}]{'holds' if ok else 'DOES NOT HOLD'}[/]: {escape(claim)} - {escape(ev)}",
-            highlight=False,
-        )
+        console.print(Text.assemble(("holds" if ok else "DOES NOT HOLD", "green" if ok else "red"),
+                                    f": {claim} - {ev}"), highlight=False)
 
 
 def calibrate(
@@ -380,8 +378,8 @@ def _tune_command(cost: str, scenario: str, targets: str, free: list[str] | None
 
 
 def _print_tuning(results: Sequence[tuple[Any, str]], cost: str) -> None:
-    from rich.markup import escape
     from rich.table import Table
+    from rich.text import Text
 
     from ..metrics import EXTENDED_KEYS
     from ..scenario import field_specs
@@ -390,22 +388,22 @@ def _print_tuning(results: Sequence[tuple[Any, str]], cost: str) -> None:
     con = make_console()
     specs = field_specs()
     for res, command in results:
-        t = Table(title=escape(f"{res.controller}: tuned by {cost} ({res.n_runs} runs)"), title_justify="left")
+        t = Table(title=Text(f"{res.controller}: tuned by {cost} ({res.n_runs} runs)"), title_justify="left")
         for c in ("value", "range", "scale", "scenario's", "tuned", "unit", "at bound"):
             t.add_column(c, justify="left" if c in ("value", "scale", "unit", "at bound") else "right")
         for f, sc, x0, x, b in zip(res.free, res.scales, res.x_start, res.x_tuned, res.at_bound, strict=True):
-            t.add_row(escape(f.key), f"{f.lo:g}:{f.hi:g}", sc, f"{x0:.6g}", f"{x:.6g}", escape(specs[f.key].unit),
+            t.add_row(Text(f.key), f"{f.lo:g}:{f.hi:g}", sc, f"{x0:.6g}", f"{x:.6g}", Text(specs[f.key].unit),
                       b or "-")
         con.print(t)
         terms = ", ".join(f"{k} {v:.4g}" for k, v in res.cost.terms.items())
         con.print(f"cost {res.cost_start.value:.6g} at the scenario's values -> {res.cost.value:.6g} tuned "
                   f"({terms})", highlight=False, markup=False)
-        m = Table(title=escape(f"{res.controller}: metrics at the tuned values (status {res.status})"),
+        m = Table(title=Text(f"{res.controller}: metrics at the tuned values (status {res.status})"),
                   title_justify="left")
         m.add_column("metric", justify="left")
         m.add_column("value", justify="right")
         for k in (*METRIC_KEYS, *EXTENDED_KEYS):
             v = res.metrics[k]
-            m.add_row(escape(k), "-" if v != v else f"{v:.6g}")
+            m.add_row(Text(k), "-" if v != v else f"{v:.6g}")
         con.print(m)
         con.print(f"command: {command}", highlight=False, markup=False)

@@ -81,7 +81,6 @@ def sweep_command(
         MofNCompleteColumn,
         Progress,
         ProgressColumn,
-        TextColumn,
         TimeElapsedColumn,
         TimeRemainingColumn,
     )
@@ -98,7 +97,7 @@ def sweep_command(
     )
     from ..sweep.spec import check_max_rows, load_spec
 
-    err = Console(stderr=True, soft_wrap=True)
+    err = Console(stderr=True, soft_wrap=True, markup=False)
     max_workers = max(2, os.cpu_count() or 1)
     if workers < 1 or workers > max_workers:
         raise InputError(f"--workers: got {workers}; allowed: an integer from 1 to {max_workers} (the cores of this "
@@ -117,14 +116,22 @@ def sweep_command(
     def notice(line: str) -> None:
         err.print(f"notice: {line}", markup=False, highlight=False)
 
+    class LiteralColumn(ProgressColumn):  # a file name such as a[/bold].csv, shown as written
+        def __init__(self, text: str):
+            super().__init__()
+            self.text = text
+
+        def render(self, task: object) -> Text:
+            return Text(self.text)
+
     class RateColumn(ProgressColumn):
         def render(self, task: object) -> Text:
             speed = getattr(task, "speed", None)
             return Text("--/s" if not speed else f"{speed:,.0f}/s")
 
     rows = "transitions" if sp.cycle is None else f"{sp.cycle} cycle runs"
-    bar = Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TextColumn(rows), RateColumn(),
-                   TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(), console=err,
+    bar = Progress(LiteralColumn("sweep"), BarColumn(), MofNCompleteColumn(), LiteralColumn(rows), RateColumn(),
+                   TimeElapsedColumn(), LiteralColumn("eta"), TimeRemainingColumn(), console=err,
                    disable=no_progress, transient=False)
     task = bar.add_task("sweep", total=sp.size)
 
@@ -206,7 +213,7 @@ def sweep_report_command(
 
     from ..report.sweep import sweep_report
 
-    err = Console(stderr=True, soft_wrap=True)
+    err = Console(stderr=True, soft_wrap=True, markup=False)
 
     def notice(line: str) -> None:
         err.print(f"warning: {line}", markup=False, highlight=False)
@@ -216,6 +223,10 @@ def sweep_report_command(
     from ..errors import InputError
     from ..sweep.store import MANIFEST
 
+    if png is not None:
+        from ..fileio import check_output_dir
+
+        check_output_dir(png, "--png-dir")
     mf = Path(out) / MANIFEST
     try:
         spec = json.loads(mf.read_text(encoding="utf-8")).get("spec", {}) if mf.is_file() else {}

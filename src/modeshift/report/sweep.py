@@ -335,7 +335,7 @@ def sweep_report(out: str | Path, *, metrics: list[str] | None = None, top: int 
     if manifest is None:
         raise ScenarioError(f"sweep-report: {out} holds no sweep ({store.MANIFEST} not found); allowed: a directory "
                             "written by modeshift sweep")
-    con = console or (Console() if Console().is_terminal else Console(width=150))
+    con = console or (Console(markup=False) if Console().is_terminal else Console(width=150, markup=False))
     metrics = list(metrics or DEFAULT_METRICS)
     for m in metrics:
         if m not in METRIC_KEYS:

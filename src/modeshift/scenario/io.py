@@ -26,7 +26,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ..errors import ScenarioError
+from ..errors import InputError, ScenarioError
+from ..fileio import MAX_TEXT_INPUT_BYTES, describe_mode, read_input_bytes
 from .fields import SECTIONS, SPECS, known_keys_hint, show_value
 from .model import Scenario, build_scenario, check_name, name_from_stem
 
@@ -122,7 +123,7 @@ def resolve_source(
         p = raw if (raw.is_absolute() or relative_to is None) else relative_to / raw
         if _is_file(p):
             return Source(path=p)
-        state = "is a folder" if _is_dir(p) else "not found"
+        state = _state(p)
         where = f" (a relative path is read from the folder of {asked_by})" if asked_by and not raw.is_absolute() \
             else ""
         raise ScenarioError(
@@ -147,6 +148,17 @@ def _is_dir(p: Path) -> bool:
         return False
 
 
+def _state(p: Path) -> str:
+    """Why ``p`` is not a file to read: a folder, something that is not a regular file, or nothing."""
+    if _is_dir(p):
+        return "is a folder"
+    try:
+        mode = p.stat().st_mode
+    except (OSError, ValueError):
+        return "not found"
+    return f"is not a regular file (it is {describe_mode(mode)})"
+
+
 def read_toml_file(path: Path, what: str) -> dict[str, Any]:
     """Read a TOML file: one-line errors for unreadable files, text that is not UTF-8 and invalid TOML.
 
@@ -165,9 +177,9 @@ def read_toml_file(path: Path, what: str) -> dict[str, Any]:
         The TOML content.
     """
     try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ScenarioError(f"{what}: cannot read {path}: {exc.strerror or exc}", field=what) from None
+        raw = read_input_bytes(path, what, max_bytes=MAX_TEXT_INPUT_BYTES, what="a TOML file")
+    except InputError as exc:
+        raise ScenarioError(str(exc), field=what) from None
     return parse_toml_bytes(raw, str(path), what)
 
 
