@@ -126,7 +126,7 @@ def _cycle_metric_keys() -> tuple[str, ...]:
 
 
 def _simulate_cycle_rows(base: Scenario, controller: str, columns: dict[str, np.ndarray],
-                         cycle: str) -> tuple[dict[str, np.ndarray], list[str]]:
+                         cycle: Any) -> tuple[dict[str, np.ndarray], list[str]]:
     """A cycle sweep's rows: one whole drive cycle per row; an exception is confined to the rows that raise it."""
     from ..cycle import load_trace, run_cycle_batch
     from ..scenario import ScenarioBatch
@@ -135,7 +135,8 @@ def _simulate_cycle_rows(base: Scenario, controller: str, columns: dict[str, np.
     n = len(next(iter(columns.values())))
     try:
         batch, errors = ScenarioBatch.broadcast(base, columns)
-        res = run_cycle_batch(batch, load_trace(cycle), controller, parallel=False)
+        trace = load_trace(cycle) if isinstance(cycle, str) else cycle
+        res = run_cycle_batch(batch, trace, controller, parallel=False)
         sums = [res.summary(j) for j in range(n)]
         metrics = {k: np.array([float(s[k]) for s in sums]) for k in keys}
         status = [f"invalid: {e}" if e is not None else s["status"] for e, s in zip(errors, sums, strict=True)]
@@ -156,7 +157,7 @@ def _simulate_cycle_rows(base: Scenario, controller: str, columns: dict[str, np.
 
 
 def compute_chunk(base: Scenario, controller: str, start: int, columns: dict[str, np.ndarray],
-                  seed: int | None, draw: np.ndarray | None, cycle: str | None = None) -> Any:
+                  seed: int | None, draw: np.ndarray | None, cycle: Any = None) -> Any:
     """Simulate one chunk and return its rows as a :class:`pyarrow.Table`.
 
     Parameters
@@ -172,8 +173,9 @@ def compute_chunk(base: Scenario, controller: str, start: int, columns: dict[str
         Monte Carlo seed (recorded in every row).
     draw : ndarray or None
         Monte Carlo draw index per row.
-    cycle : str, optional
-        A drive cycle: each row is a whole cycle run (columns :data:`~modeshift.cycle.CYCLE_METRIC_KEYS`).
+    cycle : str or modeshift.cycle.Trace, optional
+        A drive cycle (a name, a CSV path, or a trace already read): each row is a whole cycle run (columns
+        :data:`~modeshift.cycle.CYCLE_METRIC_KEYS`).
 
     Returns
     -------
@@ -470,6 +472,7 @@ def _prepare(spec: SweepSpec, out: Path, resume: bool, chunk: int | None,
         return manifest, {}
     where = str(out / store.MANIFEST)
     if manifest["spec_hash"] != h:
+        _changed_file(manifest["spec"], spec.to_dict(), out)
         raise ScenarioError(f"--resume: the sweep spec or its base scenario changed since {out} was started "
                             f"(hash {manifest['spec_hash'][:12]} there, {h[:12]} now); allowed: the same spec")
     for key, want in (("spec", json.loads(json.dumps(spec.to_dict()))), ("total_rows", spec.size),
@@ -506,12 +509,28 @@ def _prepare(spec: SweepSpec, out: Path, resume: bool, chunk: int | None,
     return manifest, rejected
 
 
+def _changed_file(old: dict[str, Any], new: dict[str, Any], out: Path) -> None:
+    """Refuse a resume whose named files changed, naming the file (one line); return if none did."""
+    before, now = old.get("files") or {}, new.get("files") or {}
+    for path in sorted(set(before) | set(now)):
+        a, b = before.get(path), now.get(path)
+        if a != b:
+            raise ScenarioError(f"--resume: {path} changed since {out} was started (SHA-256 {str(a)[:12]} there, "
+                                f"{str(b)[:12]} now); allowed: the same files as when it was started (or another "
+                                "--out)", field="--resume")
+    if old.get("cycle_trace_sha256") != new.get("cycle_trace_sha256"):
+        raise ScenarioError(f"--resume: the drive cycle {new.get('cycle')}'s trace changed since {out} was started; "
+                            "allowed: the same trace (or another --out)", field="--resume")
+
+
 def _chunk_args(spec: SweepSpec, manifest: dict[str, Any], i: int) -> tuple[Any, ...]:
     size = manifest["chunk_size"]
     start, stop = i * size, min((i + 1) * size, spec.size)
     draw = spec.draw_index(start, stop) if spec.draws else None
     args = (spec.base, spec.controller, start, spec.columns(start, stop), spec.seed, draw)
-    return args if spec.cycle is None else (*args, spec.cycle)
+    if spec.cycle is None:
+        return args
+    return (*args, spec.trace if spec.trace is not None else spec.cycle)  # the trace read when the spec was loaded
 
 
 def _iter_local(spec: SweepSpec, manifest: dict[str, Any], pending: list[int]):

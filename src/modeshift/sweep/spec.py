@@ -20,6 +20,11 @@ With ``cycle = "udds"`` (a built-in cycle or a CSV file, relative to the sweep f
 cycle (:mod:`modeshift.cycle`) instead of one transition, and its columns are the cycle's results
 (:data:`~modeshift.cycle.CYCLE_METRIC_KEYS`).
 
+The spec hash covers the content of every file the sweep names, not only its path: each scenario file of
+the ``extends`` chain and the cycle's CSV file (their SHA-256 in ``files``), and the drive cycle's trace
+itself (``cycle_trace_sha256``, of its time and speed samples, built-in cycles too).  A resumed sweep whose
+files changed is refused with one line naming the file, and a run uses the trace read when it started.
+
 Rows: every grid point crossed with every draw, row ``r = g n + d`` for grid
 point ``g`` (the first grid name varies slowest) and draw ``d``; every grid
 point sees the same ``n`` draws (common random numbers).  The draws are made up
@@ -244,6 +249,10 @@ class SweepSpec:
     """The file's text (kept in the manifest)."""
     cycle: str | None = None
     """A drive cycle (built-in name or resolved CSV path): each row is a whole cycle run, not one transition."""
+    files: dict[str, str] = field(default_factory=dict)
+    """SHA-256 of the content of every file the sweep names (scenario chain, cycle CSV), by path."""
+    trace: Any = field(default=None, compare=False, repr=False)
+    """The drive cycle's trace as read when the spec was loaded (a cycle sweep runs this one)."""
 
     @property
     def varied(self) -> list[str]:
@@ -283,10 +292,14 @@ class SweepSpec:
         }
         if self.cycle is not None:
             out["cycle"] = self.cycle
+            if self.trace is not None:
+                out["cycle_trace_sha256"] = trace_digest(self.trace)
+        if self.files:
+            out["files"] = dict(sorted(self.files.items()))
         return out
 
     def spec_hash(self) -> str:
-        """SHA-256 of the normalised spec and of every value of the base scenario."""
+        """SHA-256 of the normalised spec (with the content digests of its files) and of every value of the base."""
         payload = {"spec": self.to_dict(), "base": self.base.to_flat()}
         blob = json.dumps(payload, sort_keys=True, default=repr).encode()
         return hashlib.sha256(blob).hexdigest()
@@ -321,6 +334,53 @@ class SweepSpec:
             Row range (``stop`` excluded).
         """
         return np.arange(start, stop, dtype=np.int64) % self.n_draws
+
+
+def file_digest(path: str | Path, what: str) -> str:
+    """SHA-256 of a file's content (a regular file of at most 64 MiB).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    what : str
+        The field that names it, for messages (``scenario``, ``cycle``).
+    """
+    from ..fileio import read_input_bytes
+
+    return hashlib.sha256(read_input_bytes(path, what, max_bytes=64 << 20)).hexdigest()
+
+
+def trace_digest(trace: Any) -> str:
+    """SHA-256 of a drive cycle's samples (time and speed, float64).
+
+    Parameters
+    ----------
+    trace : modeshift.cycle.Trace
+        The trace.
+    """
+    h = hashlib.sha256()
+    for a in (trace.t_s, trace.v_m_s):
+        h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+def scenario_files(scenario: str) -> dict[str, str]:
+    """SHA-256 of every file of a scenario's ``extends`` chain that sets a value, by path ({} for a shipped one).
+
+    Parameters
+    ----------
+    scenario : str
+        Shipped name or TOML path.
+    """
+    from ..scenario.io import list_scenarios, load_scenario_sources
+
+    shipped = set(list_scenarios())
+    _, _, _, origin = load_scenario_sources(scenario)
+    paths = {lbl for lbl in origin.values() if lbl not in shipped}
+    if scenario not in shipped and Path(scenario).is_file():
+        paths.add(scenario)
+    return {str(Path(p).resolve()): file_digest(p, "scenario") for p in sorted(paths)}
 
 
 def _err(where: str, msg: str) -> ScenarioError:
@@ -533,6 +593,8 @@ def parse_spec(data: dict[str, Any], *, base_dir: Path | None = None, text: str 
         raise _err(f"set.{both[0]}", "also varied; allowed: either fixed in [set] or varied")
     if not names:
         raise _err("sweep", "nothing varies; allowed: a [grid] or a [monte_carlo] table with --set names")
+    files = scenario_files(scenario)
+    trace = None
     cycle = data.get("cycle")
     if cycle is not None:
         from ..cycle import BUILTIN_CYCLES, load_trace
@@ -541,8 +603,10 @@ def parse_spec(data: dict[str, Any], *, base_dir: Path | None = None, text: str 
             raise _err("cycle", f"got {_short(cycle)}; allowed: one of {', '.join(BUILTIN_CYCLES)} or a CSV file")
         if base_dir is not None and cycle.lower().endswith(".csv") and not Path(cycle).is_absolute():
             cycle = str((base_dir / cycle).resolve())
-        load_trace(cycle)  # a bad cycle fails here, one line
-    spec = SweepSpec(scenario, controller, dict(fixed), grid, draws, n, seed, description, text, cycle)
+        trace = load_trace(cycle)  # a bad cycle fails here, one line
+        if cycle.lower().endswith(".csv"):
+            files[cycle] = file_digest(cycle, "cycle")
+    spec = SweepSpec(scenario, controller, dict(fixed), grid, draws, n, seed, description, text, cycle, files, trace)
     try:
         spec.base  # noqa: B018 - load the base scenario now: a bad scenario or [set] value fails here
     except OverflowError:  # an integer in the scenario file too large for a float
