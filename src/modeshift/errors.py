@@ -10,7 +10,7 @@ with code 2.  A run that fails numerically raises (or reports)
 
 from __future__ import annotations
 
-__all__ = ["InputError", "ScenarioError", "SimulationError"]
+__all__ = ["InputError", "ScenarioError", "SimulationError", "DependencyError"]
 
 
 class InputError(ValueError):
@@ -46,3 +46,7 @@ class ScenarioError(InputError):
 
 class SimulationError(RuntimeError):
     """A run failed numerically (non-finite state or command, or an exhausted event budget)."""
+
+
+class DependencyError(RuntimeError):
+    """An installed package cannot be used (another version than the one supported); one line saying what to do."""

@@ -133,7 +133,7 @@ def handle_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
 
     @wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        from ..errors import SimulationError
+        from ..errors import DependencyError, SimulationError
 
         try:
             return fn(*args, **kwargs)
@@ -142,6 +142,9 @@ def handle_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
             raise typer.Exit(2) from None
         except SimulationError as exc:
             err_console.print(f"simulation failed: {exc}", markup=False, highlight=False)
+            raise typer.Exit(1) from None
+        except DependencyError as exc:  # e.g. another daqp than the one the constrained MPCs call
+            err_console.print(f"error: {exc}", markup=False, highlight=False)
             raise typer.Exit(1) from None
         except UnicodeDecodeError as exc:  # an input file that is not text (readers that do not say which)
             err_console.print(f"error: an input file is not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "

@@ -70,8 +70,10 @@ destructor ``free_daqp_workspace`` and ``free_daqp_ldp``.  Only ``qp``, ``n``, `
 the size (the workspace's memory is owned by this module, zeroed as ``Model``'s
 ``calloc``).
 
-At import, :func:`check_layout` refuses (:class:`DaqpLayoutError`) a ``daqp`` version
-other than :data:`SUPPORTED_VERSIONS`, and checks the layout against the library itself:
+Before the first workspace is made (not at import: ``import modeshift`` works with any
+``daqp``, and only a strategy that solves with DAQP needs it), :func:`ensure_daqp` runs
+:func:`check_layout` once.  It refuses (:class:`DaqpLayoutError`, one line saying what to
+install) a ``daqp`` version other than :data:`SUPPORTED_VERSIONS`, and checks the layout against the library itself:
 ``daqp_default_settings`` must fill exactly ``sizeof(DAQPSettings)`` bytes (guard bytes
 after it stay intact) with the values that ``daqp.Model().settings`` reports, field by
 field; a tiny QP set up and solved through these structures must show the right ``n``,
@@ -126,10 +128,11 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from ..errors import DependencyError
 from .qp import DenseQP
 
 __all__ = [
-    "DaqpWorkspaces", "daqp_solve", "daqp_solve_batch", "daqp_dims", "daqp_last_result", "check_layout",
+    "DaqpWorkspaces", "daqp_solve", "daqp_solve_batch", "daqp_dims", "daqp_last_result", "check_layout", "ensure_daqp",
     "library_path", "DaqpLayoutError", "DaqpSetupError", "DAQPProblem", "DAQPSettings", "DAQPResult", "DAQPWorkspace",
     "SUPPORTED_VERSIONS", "TABLE_WIDTH", "UPDATE_MASK", "EXIT_NOT_SET_UP", "EXIT_SIZE_MISMATCH",
 ]
@@ -147,8 +150,8 @@ EXIT_SIZE_MISMATCH = -1001
 """Exit flag of :func:`daqp_solve` when a vector's length does not fit the workspace (no DAQP call)."""
 
 
-class DaqpLayoutError(RuntimeError):
-    """The installed DAQP does not match the C structure layouts of this module."""
+class DaqpLayoutError(DependencyError):
+    """The installed DAQP does not match the C structure layouts of this module (message: one line)."""
 
 
 class DaqpSetupError(RuntimeError):
@@ -348,9 +351,39 @@ def _address(fn: Any) -> int:
     return int(ctypes.cast(fn, ctypes.c_void_p).value or 0)
 
 
-_LIB = _load_library()
-_FN_UPDATE = _address(_LIB.daqp_update_ldp)
-_FN_SOLVE = _address(_LIB.daqp_solve)
+_STATE: dict[str, Any] = {"lib": None, "checked": False, "error": None, "checking": False}
+"""The loaded library (on first use) and the outcome of the one layout check."""
+
+
+def _lib() -> ctypes.CDLL:
+    """DAQP's C library, loaded on first use."""
+    if _STATE["lib"] is None:
+        _STATE["lib"] = _load_library()
+    return _STATE["lib"]
+
+
+def ensure_daqp() -> None:
+    """Check once that the installed DAQP can be called through this module's layouts; raise if not.
+
+    Runs :func:`check_layout` on the first call and remembers its outcome; the first workspace
+    (:class:`DaqpWorkspaces`) calls it, so ``import modeshift`` does not need a matching ``daqp``.
+
+    Raises
+    ------
+    DaqpLayoutError
+        Another ``daqp`` version or layout (one line: what is installed, what to install).
+    """
+    if _STATE["checked"] or _STATE["checking"]:
+        if _STATE["error"] is not None:
+            raise DaqpLayoutError(_STATE["error"])
+        return
+    try:
+        check_layout()
+    except DaqpLayoutError as exc:
+        _STATE["error"] = str(exc)
+        raise
+    finally:
+        _STATE["checked"] = True
 
 
 # --------------------------------------------------------------------------- workspaces
@@ -405,13 +438,15 @@ class _Slot:
     def row(self) -> list[int]:
         a = ctypes.addressof
         x, lam, f, lower, upper, sense, n, m = self._row_data
-        return [a(self.work), a(self.qp), a(self.res), x, lam, f, lower, upper, sense, n, m, _FN_UPDATE, _FN_SOLVE]
+        lib = _lib()
+        return [a(self.work), a(self.qp), a(self.res), x, lam, f, lower, upper, sense, n, m,
+                _address(lib.daqp_update_ldp), _address(lib.daqp_solve)]
 
     def free(self) -> None:
         if self.live:
             # what Model.__dealloc__ does (the workspace itself is ctypes memory)
-            _LIB.free_daqp_workspace(ctypes.byref(self.work))
-            _LIB.free_daqp_ldp(ctypes.byref(self.work))
+            _lib().free_daqp_workspace(ctypes.byref(self.work))
+            _lib().free_daqp_ldp(ctypes.byref(self.work))
             self.live = False
 
 
@@ -446,6 +481,7 @@ class DaqpWorkspaces:
     """
 
     def __init__(self, count: int):
+        ensure_daqp()
         count = operator.index(count)
         if count < 0:
             raise ValueError(f"count must be >= 0, got {count}")
@@ -515,10 +551,10 @@ class DaqpWorkspaces:
         slot = _Slot(H, A if mA else None, f, lower, upper, sense_a, m - mA)
         self._slots[i] = slot
         work = ctypes.byref(slot.work)
-        _LIB.allocate_daqp_settings(work)
+        _lib().allocate_daqp_settings(work)
         slot.live = True
         t = _c_float(0.0)
-        flag = _LIB.setup_daqp_main(ctypes.byref(slot.qp), work, ctypes.byref(t), 0)
+        flag = _lib().setup_daqp_main(ctypes.byref(slot.qp), work, ctypes.byref(t), 0)
         if flag < 0:
             self._free_slot(i)
             raise DaqpSetupError(f"DAQP refused the QP of workspace {i} at set-up (flag {flag})")
@@ -973,11 +1009,11 @@ def _solve_ctypes(slot: _Slot, f: np.ndarray, lower: np.ndarray, upper: np.ndarr
     slot.f[:] = f
     slot.lower[:] = lower
     slot.upper[:] = upper
-    _LIB.daqp_update_ldp(UPDATE_MASK, ctypes.byref(slot.work), ctypes.byref(slot.qp))
+    _lib().daqp_update_ldp(UPDATE_MASK, ctypes.byref(slot.work), ctypes.byref(slot.qp))
     r = slot.res
     r.fval = r.soft_slack = r.solve_time = r.setup_time = 0.0
     r.exitflag = r.iter = r.nodes = 0
-    _LIB.daqp_solve(ctypes.byref(r), ctypes.byref(slot.work))
+    _lib().daqp_solve(ctypes.byref(r), ctypes.byref(slot.work))
     if r.exitflag > 0:
         slot.sense[:] = slot.lam[: slot.sense.shape[0]] != 0.0
     else:
@@ -986,7 +1022,7 @@ def _solve_ctypes(slot: _Slot, f: np.ndarray, lower: np.ndarray, upper: np.ndarr
 
 
 def check_layout() -> None:
-    """Check that the installed DAQP matches this module's structures (runs at import).
+    """Check that the installed DAQP matches this module's structures (:func:`ensure_daqp` runs it once).
 
     Raises
     ------
@@ -995,6 +1031,15 @@ def check_layout() -> None:
         the 0.11.0 build, default settings that differ from ``daqp.Model().settings``, or a
         tiny QP whose workspace or result through these structures differs from ``daqp.Model``'s.
     """
+    before = _STATE["checking"]
+    _STATE["checking"] = True  # the test QP's workspace must not start a check of its own
+    try:
+        _check_layout()
+    finally:
+        _STATE["checking"] = before
+
+
+def _check_layout() -> None:
     import daqp
 
     try:
@@ -1002,8 +1047,9 @@ def check_layout() -> None:
     except importlib.metadata.PackageNotFoundError:
         version = "unknown"
     if version not in SUPPORTED_VERSIONS:
-        raise DaqpLayoutError(f"daqp {version} is installed; the C structure layouts of {__name__} are those of "
-                              f"daqp {', '.join(SUPPORTED_VERSIONS)} (module docstring): refusing to call it")
+        raise DaqpLayoutError(f"daqp {version} is installed; the constrained MPCs call DAQP through the C structure "
+                              f"layouts of daqp {', '.join(SUPPORTED_VERSIONS)} and refuse another; allowed: "
+                              f"pip install daqp=={SUPPORTED_VERSIONS[0]}, or controller.qp_solver = \"osqp\"")
     for struct, size in _EXPECTED_SIZES.items():
         if ctypes.sizeof(struct) != size:
             raise DaqpLayoutError(f"sizeof({struct.__name__}) is {ctypes.sizeof(struct)}, expected {size}")
@@ -1015,7 +1061,7 @@ def check_layout() -> None:
     size = ctypes.sizeof(DAQPSettings)
     guard = 64
     buf = (ctypes.c_ubyte * (size + guard))(*([0xA5] * (size + guard)))
-    _LIB.daqp_default_settings(ctypes.addressof(buf))
+    _lib().daqp_default_settings(ctypes.addressof(buf))
     if bytes(buf[size:]) != bytes([0xA5] * guard):
         raise DaqpLayoutError("daqp_default_settings writes past sizeof(DAQPSettings): the layout differs")
     ours = DAQPSettings.from_buffer(buf)
@@ -1062,5 +1108,3 @@ def check_layout() -> None:
     finally:
         ws.close()
 
-
-check_layout()
