@@ -39,6 +39,10 @@ MAX_TEXT_INPUT_BYTES = 1 << 20
 """Largest TOML input file (scenario, experiment, targets, suite, tuned file): 1 MiB."""
 
 
+_write = os.write
+"""The system call that writes a file's bytes (one place, so that a full disk can be simulated)."""
+
+
 class WriteError(InputError):
     """A file could not be written; the message names it: ``cannot write <file>: <reason>``."""
 
@@ -321,7 +325,7 @@ def write_bytes(path: str | Path, data: bytes, *, durable: bool = True) -> Path:
         try:
             view = memoryview(data)
             while view:
-                n = os.write(fd, view)
+                n = _write(fd, view)
                 view = view[n:]
             if durable:
                 os.fsync(fd)
