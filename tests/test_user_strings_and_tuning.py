@@ -250,3 +250,11 @@ def test_the_layout_check_runs_once_on_first_use(monkeypatch):
     for _ in range(2):
         with pytest.raises(dn.DaqpLayoutError, match="daqp 0.10.3 is installed.*pip install daqp==0.11.0"):
             dn.DaqpWorkspaces(1)
+
+
+def test_tune_from_python_refuses_the_car_too():
+    from modeshift.calibrate import parse_free, tune
+    from modeshift.scenario import load_scenario
+
+    with pytest.raises(ScenarioError, match="--free vehicle.mass_kg: not a tunable gain of smc"):
+        tune(load_scenario("paper-2014"), "smc", parse_free(["vehicle.mass_kg=100:60000"]))

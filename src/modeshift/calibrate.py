@@ -90,6 +90,7 @@ __all__ = [
     "TUNED_DIGITS",
     "search_scale",
     "tunable_free",
+    "check_tunable",
     "TuningResult",
     "evaluate_cost",
     "tune",
@@ -675,6 +676,34 @@ def _to_z(free: Sequence[FreeParameter], scales: Sequence[str], x: np.ndarray) -
     return np.clip(z, 0.0, 1.0)
 
 
+def check_tunable(controller: str, free: Sequence[FreeParameter]) -> None:
+    """Refuse a free value of the benchmark's fair tuning that is not one of the strategy's ``tunable`` fields.
+
+    A fair entry tunes its controller's gains, never the car or the case (``vehicle.*``, ``road.*``,
+    ``driver.*``) nor another strategy's gains.
+
+    Parameters
+    ----------
+    controller : str
+        A built-in strategy.
+    free : sequence of FreeParameter
+        The free values.
+
+    Raises
+    ------
+    ScenarioError
+        A value that is not a tunable gain of ``controller`` (one line naming ``--free`` and the allowed ones).
+    """
+    from .control.registry import STRATEGY_SPECS
+
+    tunable = STRATEGY_SPECS[controller].tunable
+    for f in free:
+        if f.key not in tunable:
+            allowed = ", ".join(tunable) if tunable else f"none ({controller} has no tunable gains)"
+            raise ScenarioError(f"--free {f.key}: not a tunable gain of {controller} (fair tuning tunes only the "
+                                f"strategy's gains, never the car or the case); allowed: {allowed}", field="--free")
+
+
 def tunable_free(controller: str) -> list[FreeParameter]:
     """The free values of a strategy's fair tuning: its ``tunable`` fields over their allowed ranges.
 
@@ -812,6 +841,7 @@ def tune(base: Scenario, controller: str, free: Sequence[FreeParameter] | None =
         bound violations): no defined result.
     """
     free = list(free) if free is not None else tunable_free(controller)
+    check_tunable(controller, free)
     if settings.starts < 1:
         raise ScenarioError(f"--starts: got {settings.starts}; allowed: an integer >= 1")
     scales = [search_scale(f) for f in free]

@@ -303,7 +303,7 @@ def _tune_command(cost: str, scenario: str, targets: str, free: list[str] | None
 
     from ..bench.cost import NOMINAL_SCENARIO, TUNING, check_cost_version
     from ..bench.tuned import TunedEntry, entry_name, write_tuned
-    from ..calibrate import parse_free, tunable_free, tune
+    from ..calibrate import check_tunable, parse_free, tunable_free, tune
     from ..control.registry import STRATEGY_SPECS
     from ..fileio import MAX_TUNED_BYTES, check_output_file
     from ..scenario import load_scenario
@@ -334,13 +334,7 @@ def _tune_command(cost: str, scenario: str, targets: str, free: list[str] | None
                          "--controller NAME")
     frees = {n: (parse_free(free) if free else tunable_free(n)) for n in which}
     for n, fs in frees.items():
-        tunable = STRATEGY_SPECS[n].tunable
-        for f in fs:
-            if f.key not in tunable:
-                raise UsageError(f"--free {f.key}: not a tunable gain of {n} (fair tuning tunes only the strategy's "
-                                 f"gains, never the car or the case); allowed: "
-                                 f"{', '.join(tunable) if tunable else 'none, ' + n + ' has no tunable gains'}",
-                                 field="--free")
+        check_tunable(n, fs)
     settings = TUNING if starts is None else replace(TUNING, starts=starts)
     base = load_scenario(NOMINAL_SCENARIO)
     results, entries = [], []
