@@ -221,15 +221,16 @@ def sweep_report_command(
     import json
 
     from ..errors import InputError
-    from ..sweep.store import MANIFEST
+    from ..sweep.store import MANIFEST, MAX_MANIFEST_BYTES
 
     if png is not None:
         from ..fileio import check_output_dir
 
         check_output_dir(png, "--png-dir")
     mf = Path(out) / MANIFEST
-    try:
-        spec = json.loads(mf.read_text(encoding="utf-8")).get("spec", {}) if mf.is_file() else {}
+    try:  # a manifest too large for read_manifest is left to the report's own checks
+        small = mf.is_file() and mf.stat().st_size <= MAX_MANIFEST_BYTES
+        spec = json.loads(mf.read_text(encoding="utf-8")).get("spec", {}) if small else {}
     except (OSError, ValueError, AttributeError):
         spec = {}  # the report's own checks say what is wrong with it
     if isinstance(spec, dict) and "cycle" in spec:

@@ -7,7 +7,7 @@ Layout of ``DIR``::
     part-000000.parquet     rows 0 .. chunk-1 (its Parquet metadata: spec hash, chunk, first row, rows)
     part-000001.parquet     ...
 
-One writer: a run takes the lock (:class:`OutputLock`, an exclusive
+One writer: a run takes the lock (:class:`~modeshift.sweep.lock.OutputLock`, an exclusive
 ``fcntl.flock`` on ``_lock``) before it writes anything and holds it to the
 end; a second run on the same directory is refused.  The kernel releases the
 lock of a process that dies, even by ``kill -9``; the next run then finds the
@@ -49,7 +49,8 @@ from ..errors import InputError
 from ..fileio import write_bytes
 from .lock import LOCK, OutputLock
 
-__all__ = ["MANIFEST", "LOCK", "FORMAT", "META_KEY", "MAX_CHUNK", "MAX_CHUNKS", "chunk_name", "chunk_rows",
+__all__ = ["MANIFEST", "MAX_MANIFEST_BYTES", "LOCK", "FORMAT", "META_KEY", "MAX_CHUNK", "MAX_CHUNKS",
+           "chunk_name", "chunk_rows",
            "write_atomic", "encode_chunk", "write_chunk", "read_manifest", "validate_manifest", "write_manifest",
            "clean_temporaries", "read_chunk", "ChunkError", "stray_files", "OutputLock"]
 
@@ -66,6 +67,9 @@ transitions take 0.2 to 35 GB."""
 MAX_CHUNKS = 10_000
 """Most chunks in one sweep.  The manifest lists every chunk and is rewritten after each one; 10,000 chunks keep
 it near 2 MB."""
+
+MAX_MANIFEST_BYTES = 2000 * MAX_CHUNKS + (1 << 20)
+"""Largest manifest read (about 2 kB a chunk for :data:`MAX_CHUNKS` chunks, and 1 MiB for the spec's text)."""
 
 _REPORT_DIR = "_report"
 _HEX64 = re.compile(r"[0-9a-f]{64}")
@@ -311,7 +315,7 @@ def read_manifest(out: Path) -> dict[str, Any] | None:
     if not p.is_file():
         raise InputError(f"{where}: not a file; allowed: the manifest modeshift sweep wrote", field=where)
     size = p.stat().st_size
-    limit = 2000 * MAX_CHUNKS + (1 << 20)
+    limit = MAX_MANIFEST_BYTES
     if size > limit:
         raise InputError(f"{where}: {size} bytes; allowed: at most {limit} (a manifest of at most {MAX_CHUNKS} "
                          "chunks)", field=where)
