@@ -146,6 +146,8 @@ def test_a_chunk_name_linked_out_of_the_folder_is_replaced_not_followed(tmp_path
     chunk = out / store.chunk_name(1)
     chunk.unlink()
     chunk.symlink_to(Path("..") / precious.name)
+    for name in (store.MANIFEST, store.chunk_name(1)):  # links where a temporary file of this process could be
+        (out / f".{name}.{os.getpid()}.tmp").symlink_to(Path("..") / precious.name)
     notices: list[str] = []
     run_sweep(spec_of(text), out, resume=True, notice=notices.append)
     assert precious.read_text() == PRECIOUS
