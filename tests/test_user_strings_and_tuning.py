@@ -258,3 +258,13 @@ def test_tune_from_python_refuses_the_car_too():
 
     with pytest.raises(ScenarioError, match="--free vehicle.mass_kg: not a tunable gain of smc"):
         tune(load_scenario("paper-2014"), "smc", parse_free(["vehicle.mass_kg=100:60000"]))
+
+
+def test_params_table_prints_a_provenance_with_brackets_as_written(tmp_path):
+    car = tmp_path / "car.toml"
+    car.write_text('extends = "paper-2014"\n[vehicle]\nmass_kg = 1850.0\n[provenance]\n'
+                   '"vehicle.mass_kg" = "datasheet [/bold] p. 3: kerb mass [red]"\n')
+    res = invoke("params", "--scenario", str(car), "--section", "vehicle")
+    assert res.exit_code == 0, res.output
+    flat = " ".join(res.stdout.split())
+    assert "[/bold]" in flat and "[red]" in flat
