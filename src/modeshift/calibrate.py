@@ -90,6 +90,7 @@ __all__ = [
     "TUNED_DIGITS",
     "search_scale",
     "tunable_free",
+    "check_tunable",
     "TuningResult",
     "evaluate_cost",
     "tune",
@@ -295,10 +296,16 @@ def load_targets(
         origin = "table1"
     else:
         p = Path(source)
-        if not p.is_file():
+        if not p.exists():
             raise ScenarioError(f"--targets: got {str(source)!r}; allowed: table1 or an existing TOML file")
+        from .fileio import MAX_TEXT_INPUT_BYTES, read_input_bytes
+
+        blob = read_input_bytes(p, "--targets", max_bytes=MAX_TEXT_INPUT_BYTES, what="table1 or a TOML file")
         try:
-            data = tomllib.loads(p.read_text(encoding="utf-8"))
+            data = tomllib.loads(blob.decode("utf-8"))
+        except UnicodeDecodeError as exc:
+            raise ScenarioError(f"--targets {p}: not UTF-8 text (byte {blob[exc.start]:#04x} at offset {exc.start})"
+                                ) from None
         except tomllib.TOMLDecodeError as exc:
             raise ScenarioError(f"--targets {p}: not valid TOML: {str(exc).splitlines()[0]}") from None
         scales = data.pop("scale", {})
@@ -669,6 +676,34 @@ def _to_z(free: Sequence[FreeParameter], scales: Sequence[str], x: np.ndarray) -
     return np.clip(z, 0.0, 1.0)
 
 
+def check_tunable(controller: str, free: Sequence[FreeParameter]) -> None:
+    """Refuse a free value of the benchmark's fair tuning that is not one of the strategy's ``tunable`` fields.
+
+    A fair entry tunes its controller's gains, never the car or the case (``vehicle.*``, ``road.*``,
+    ``driver.*``) nor another strategy's gains.
+
+    Parameters
+    ----------
+    controller : str
+        A built-in strategy.
+    free : sequence of FreeParameter
+        The free values.
+
+    Raises
+    ------
+    ScenarioError
+        A value that is not a tunable gain of ``controller`` (one line naming ``--free`` and the allowed ones).
+    """
+    from .control.registry import STRATEGY_SPECS
+
+    tunable = STRATEGY_SPECS[controller].tunable
+    for f in free:
+        if f.key not in tunable:
+            allowed = ", ".join(tunable) if tunable else f"none ({controller} has no tunable gains)"
+            raise ScenarioError(f"--free {f.key}: not a tunable gain of {controller} (fair tuning tunes only the "
+                                f"strategy's gains, never the car or the case); allowed: {allowed}", field="--free")
+
+
 def tunable_free(controller: str) -> list[FreeParameter]:
     """The free values of a strategy's fair tuning: its ``tunable`` fields over their allowed ranges.
 
@@ -806,6 +841,7 @@ def tune(base: Scenario, controller: str, free: Sequence[FreeParameter] | None =
         bound violations): no defined result.
     """
     free = list(free) if free is not None else tunable_free(controller)
+    check_tunable(controller, free)
     if settings.starts < 1:
         raise ScenarioError(f"--starts: got {settings.starts}; allowed: an integer >= 1")
     scales = [search_scale(f) for f in free]

@@ -7,7 +7,7 @@ Layout of ``DIR``::
     part-000000.parquet     rows 0 .. chunk-1 (its Parquet metadata: spec hash, chunk, first row, rows)
     part-000001.parquet     ...
 
-One writer: a run takes the lock (:class:`OutputLock`, an exclusive
+One writer: a run takes the lock (:class:`~modeshift.sweep.lock.OutputLock`, an exclusive
 ``fcntl.flock`` on ``_lock``) before it writes anything and holds it to the
 end; a second run on the same directory is refused.  The kernel releases the
 lock of a process that dies, even by ``kill -9``; the next run then finds the
@@ -38,26 +38,23 @@ the listed, verified ones).
 
 from __future__ import annotations
 
-import errno
 import hashlib
 import json
 import math
-import os
 import re
-import socket
-import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from ..fileio import write_bytes
+from .lock import LOCK, OutputLock
 
-__all__ = ["MANIFEST", "LOCK", "FORMAT", "META_KEY", "MAX_CHUNK", "MAX_CHUNKS", "chunk_name", "chunk_rows",
+__all__ = ["MANIFEST", "MAX_MANIFEST_BYTES", "LOCK", "FORMAT", "META_KEY", "MAX_CHUNK", "MAX_CHUNKS",
+           "chunk_name", "chunk_rows",
            "write_atomic", "encode_chunk", "write_chunk", "read_manifest", "validate_manifest", "write_manifest",
            "clean_temporaries", "read_chunk", "ChunkError", "stray_files", "OutputLock"]
 
 MANIFEST = "_manifest.json"
-LOCK = "_lock"
 FORMAT = "modeshift-sweep/2"
 """Format of the manifest and of the chunks' metadata (``/1``: before chunks carried their own metadata)."""
 META_KEY = b"modeshift.sweep"
@@ -70,6 +67,9 @@ transitions take 0.2 to 35 GB."""
 MAX_CHUNKS = 10_000
 """Most chunks in one sweep.  The manifest lists every chunk and is rewritten after each one; 10,000 chunks keep
 it near 2 MB."""
+
+MAX_MANIFEST_BYTES = 2000 * MAX_CHUNKS + (1 << 20)
+"""Largest manifest read (about 2 kB a chunk for :data:`MAX_CHUNKS` chunks, and 1 MiB for the spec's text)."""
 
 _REPORT_DIR = "_report"
 _HEX64 = re.compile(r"[0-9a-f]{64}")
@@ -103,21 +103,25 @@ def chunk_rows(manifest: dict[str, Any], i: int) -> tuple[int, int]:
 
 
 def write_atomic(path: Path, write: Any) -> None:
-    """Write ``path`` through a temporary file in the same directory, then rename.
+    """Write ``path`` through a new temporary file in the same directory, then rename (never through a link).
 
     Parameters
     ----------
     path : Path
-        Final file name.
+        Final file name (a symbolic link there is replaced, not followed).
     write : callable
-        ``write(f)`` writes the content into the open binary file ``f``.
+        ``write(f)`` writes the content into the binary file-like object ``f``.
+
+    Raises
+    ------
+    modeshift.fileio.WriteError
+        The file could not be written (one line naming it, e.g. a full disk).
     """
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as f:
-        write(f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    import io
+
+    buf = io.BytesIO()
+    write(buf)
+    write_bytes(path, buf.getvalue(), durable=True)
 
 
 def _chunk_meta(spec_hash: str, i: int, first_row: int, rows: int, chunk_size: int) -> dict[str, Any]:
@@ -311,7 +315,7 @@ def read_manifest(out: Path) -> dict[str, Any] | None:
     if not p.is_file():
         raise InputError(f"{where}: not a file; allowed: the manifest modeshift sweep wrote", field=where)
     size = p.stat().st_size
-    limit = 2000 * MAX_CHUNKS + (1 << 20)
+    limit = MAX_MANIFEST_BYTES
     if size > limit:
         raise InputError(f"{where}: {size} bytes; allowed: at most {limit} (a manifest of at most {MAX_CHUNKS} "
                          "chunks)", field=where)
@@ -461,128 +465,3 @@ def stray_files(out: Path, manifest: dict[str, Any] | None) -> list[str]:
     """
     listed = {rec["file"] for rec in (manifest or {}).get("done", {}).values()}
     return sorted(p.name for p in Path(out).iterdir() if p.name[:1] not in ("_", ".") and p.name not in listed)
-
-
-# --- the lock -----------------------------------------------------------------------------------------------------
-
-
-def _alive(pid: int) -> bool | None:
-    """Whether process ``pid`` exists on this host (None: cannot tell)."""
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    except (OverflowError, ValueError, OSError):
-        return None
-    return True
-
-
-def _describe(info: dict[str, Any]) -> str:
-    pid, host, start = info.get("pid", "?"), info.get("host", "?"), info.get("started", "?")
-    return f"pid {pid} on {host}, started {start}"
-
-
-class OutputLock:
-    """The lock of a sweep directory: one writer at a time, held for the whole run.
-
-    ``acquire`` opens (or creates) ``DIR/_lock`` and takes an exclusive,
-    non-blocking ``fcntl.flock`` on it, then writes this process's pid, host
-    and start time into it.  A second writer fails to take the lock and gets
-    :class:`InputError` naming the holder.  The kernel drops the lock when its
-    process ends, however it ends (``kill -9`` included); a run that finds the
-    pid, host and start time of a run that ended without releasing reports,
-    through ``notice``, that it takes the lock over.  ``release`` removes the
-    file while still holding the lock.
-
-    Parameters
-    ----------
-    out : Path
-        Sweep directory (must exist).
-    notice : callable, optional
-        ``notice(line)`` for the one-line notice of a lock taken over.
-    """
-
-    def __init__(self, out: Path, notice: Callable[[str], None] | None = None):
-        self.out = Path(out)
-        self.path = self.out / LOCK
-        self.notice = notice
-        self._fd: int | None = None
-
-    @staticmethod
-    def _read(fd: int) -> dict[str, Any]:
-        """What the lock file says about its holder ({} if empty)."""
-        try:
-            os.lseek(fd, 0, os.SEEK_SET)
-            blob = os.read(fd, 4096)
-        except OSError:
-            return {}
-        if not blob.strip():
-            return {}
-        try:
-            info = json.loads(blob.decode())
-        except (UnicodeDecodeError, json.JSONDecodeError):
-            info = None
-        return info if isinstance(info, dict) else {"pid": "?", "host": "?", "started": "?"}
-
-    def acquire(self) -> OutputLock:
-        """Take the lock or raise :class:`InputError` (``--out``: another run writes here)."""
-        import fcntl
-
-        while True:
-            try:
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-            except OSError as exc:
-                raise InputError(f"--out {self.out}: cannot create its lock {self.path} ({exc.strerror or exc}); "
-                                 "allowed: a writable directory", field="--out") from None
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError as exc:
-                holder = self._read(fd)
-                os.close(fd)
-                if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                    who = _describe(holder) if holder else "a process that is starting"
-                    raise InputError(f"--out {self.out}: another modeshift sweep is writing to it ({who}); "
-                                     "allowed: one run per directory (wait for it, or use another --out)",
-                                     field="--out") from None
-                raise InputError(f"--out {self.out}: cannot lock {self.path} ({exc.strerror or exc}); allowed: a "
-                                 "directory on a file system with file locks", field="--out") from None
-            try:  # the file may have been released and removed between our open and our lock: start again
-                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
-            except FileNotFoundError:
-                same = False
-            if same:
-                break
-            os.close(fd)
-        self._fd = fd
-        old = self._read(fd)
-        if old and self.notice is not None:
-            state = ""
-            if old.get("host") == socket.gethostname() and isinstance(old.get("pid"), int):
-                state = {False: " and is gone", True: " (its pid is in use again)", None: ""}[_alive(old["pid"])]
-            self.notice(f"--out {self.out}: taking over the lock of a run that ended without releasing it "
-                        f"({_describe(old)}){state}")
-        info = {"pid": os.getpid(), "host": socket.gethostname(),
-                "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
-        os.ftruncate(fd, 0)
-        os.lseek(fd, 0, os.SEEK_SET)
-        os.write(fd, (json.dumps(info) + "\n").encode())
-        os.fsync(fd)
-        return self
-
-    def release(self) -> None:
-        """Remove the lock file and drop the lock (idempotent)."""
-        if self._fd is None:
-            return
-        try:
-            self.path.unlink(missing_ok=True)
-        finally:
-            os.close(self._fd)
-            self._fd = None
-
-    def __enter__(self) -> OutputLock:
-        return self.acquire()
-
-    def __exit__(self, *exc: object) -> None:
-        self.release()
