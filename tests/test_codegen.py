@@ -75,7 +75,7 @@ def test_constrained_c_needs_the_per_run_solver_setup(built, tmp_path):
     res = lockstep(sc, "constrained-mpc", CController(code, lib))
     assert (res.mode_python == Mode.SLIP).sum() > 10
     code.write(tmp_path)
-    src = tmp_path / "ms_controller.c"
+    src = tmp_path / "law_constrained_mpc.c"
     text = src.read_text()
     for k in (0, 1):  # the full QP's solver and the paper's (without the engine-error variables)
         assert text.count(f"c->qp_fresh[{k}] = 1;") == 1
@@ -174,7 +174,7 @@ def test_constrained_c_switches_qps_at_the_synchronisation_deadline(built):
 def test_float_controller_tracks_python_to_float_precision(built, scenario, controller, sets):
     """--type float: the same transition, modes identical, commands within 1e-3 relative (1 N m floor)."""
     sc, code, lib = built(scenario, controller, "float", sets)
-    assert "typedef float ms_real;" in code.header
+    assert "typedef float ms_real;" in code.config
     res = lockstep(sc, controller, CController(code, lib))
     np.testing.assert_array_equal(res.mode_deployed, res.mode_python)
     err = res.max_relative_error()
@@ -235,7 +235,7 @@ def test_limits_a_law_ignores_are_never_dropped_silently():
     sc = modeshift.load_scenario("realistic")
     code = generate_controller(sc, "paper-mpc")
     assert len(code.warnings) == 1 and "does not limit its commands" in code.warnings[0]
-    assert not code.limiter and "#define MS_LIM_KIND 0" in code.source
+    assert not code.limiter and "#define MS_LIM_KIND 0" in code.config
     assert generate_controller(modeshift.load_scenario("paper-2014"), "paper-mpc").warnings == []
     cm = generate_controller(sc, "constrained-mpc")
     assert cm.limiter and any("OSQP" in w for w in cm.warnings)  # DAQP in Python: said in one line
@@ -254,7 +254,7 @@ def test_hostile_scenario_names_cannot_reach_the_code(tmp_path, name):
     object.__setattr__(sc, "name", name)  # bypass the loader's validation
     assert sc.name == name
     code = generate_controller(sc, "paper-mpc")
-    for text in (code.header, code.source):
+    for text in (code.config, *(data.decode() for data in code.files.values())):
         assert name not in text
         for comment in re.findall(r"/\*.*?\*/", text, flags=re.S):
             assert "*/" not in comment[2:-2] and "#" not in comment and "\\" not in comment
@@ -265,7 +265,7 @@ def test_hostile_scenario_names_cannot_reach_the_code(tmp_path, name):
     code.write(tmp_path)
     obj = tmp_path / "x.o"
     subprocess.run([CC, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c", str(tmp_path / "ms_controller.c"),
-                    "-I", str(tmp_path), "-o", str(obj)], check=True)
+                    "-I", str(tmp_path), "-o", str(obj)], check=True)  # the file that holds the constants
     nm = shutil.which("nm")
     if nm:
         symbols = subprocess.run([nm, str(obj)], capture_output=True, text=True, check=True).stdout
@@ -298,7 +298,8 @@ def test_codegen_command_writes_the_controller(tmp_path):
                                  str(tmp_path)])
     assert r.exit_code == 0, r.output
     assert "warning: paper-mpc ignores the actuator limits" in r.output
-    assert {"ms_controller.h", "ms_controller.c", "Makefile"} <= {p.name for p in tmp_path.iterdir()}
+    assert {"ms_config.h", "ms_controller.h", "ms_controller.c", "law_paper_mpc.c", "Makefile"} <= {
+        p.name for p in tmp_path.iterdir()}
 
 
 @pytest.mark.parametrize("command", ["codegen", "fmu"])

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import re
 
-__all__ = ["comment_text", "c_identifier", "c_real", "c_array"]
+__all__ = ["comment_text", "c_identifier", "c_real", "c_array", "c_init"]
 
 _COMMENT_KEEP = re.compile(r"[^A-Za-z0-9 \-_.,:()=+]")
 _IDENT_KEEP = re.compile(r"[^A-Za-z0-9_]")
@@ -112,3 +112,29 @@ def c_array(name: str, values: object, ctype: str, per_line: int = 4) -> str:
     lines = [", ".join(vals[i: i + per_line]) for i in range(0, len(vals), per_line)]
     body = ",\n    ".join(lines)
     return f"static const {ctype} {c_identifier(name)}[{len(vals)}] = {{\n    {body}\n}};"
+
+
+def c_init(values: object, ctype: str, per_line: int = 4) -> str:
+    """A brace initializer ``{ a, b, ... }`` of finite floats as the body of a ``#define`` (continued lines).
+
+    The entries are written as :func:`c_array` writes them (an empty sequence as one ``0``).
+
+    Parameters
+    ----------
+    values : sequence of float
+        The entries.
+    ctype : {"double", "float"}
+        Element type of the literals.
+    per_line : int
+        Entries per line.
+
+    Examples
+    --------
+    >>> c_init([1.0, 0.5], "float")
+    '{ \\\\\\n    1.0f, 0.5f \\\\\\n}'
+    """
+    vals = [c_real(v, ctype) for v in values]  # type: ignore[attr-defined]
+    if not vals:
+        vals = [c_real(0.0, ctype)]
+    lines = [", ".join(vals[i: i + per_line]) for i in range(0, len(vals), per_line)]
+    return "{ \\\n    " + ", \\\n    ".join(lines) + " \\\n}"

@@ -1,0 +1,84 @@
+/* law_lurch_free.c - the law lurch-free: planned slip to zero with zero slip rate (modeshift.control.lurch_free).
+ * The package's own source, shipped unchanged; its offsets and constants from ms_config.h. */
+#include "ms_coordination.h"
+
+/* the planned slip: cubic Hermite from (e0, ed0) to (e_end, 0) over [0, T] */
+static ms_real plan_slip(ms_real e0, ms_real ed0, ms_real e_end, ms_real T, ms_real tau)
+{
+    ms_real u, u2, u3;
+    if (tau >= T) return e_end;
+    if (tau <= 0) return e0;
+    u = tau / T;
+    u2 = u * u;
+    u3 = u2 * u;
+    return (2 * u3 - 3 * u2 + 1) * e0 + (u3 - 2 * u2 + u) * T * ed0 + (3 * u2 - 2 * u3) * e_end;
+}
+
+void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real wm_in, ms_real we_in,
+                 ms_real t, ms_real tau_in, ms_real Td, int mode, int est_on)
+{
+    ms_real *ls = c->ls;
+    ms_real *wk = c->wk;
+    ms_real wm = wk[W_X + 2];
+    ms_real we = wk[W_X + 3];
+    ms_real eps = wm - we;
+    (void)sp;
+    (void)wm_in;
+    (void)we_in;
+    (void)t;
+    (void)tau_in;
+    (void)Td;
+    (void)mode;
+    (void)est_on;
+    ms_real Ts = lp[P_TS];
+    ms_real tau, T, e_now, e_next, ed_des, cap, Tc_hat, T_m, a_m;
+    if (ls[LFPLANNED] == 0) {  /* mode-3 entry: plan the slip */
+        ms_real e0 = eps;
+        ms_real ed0 = (wk[W_X] - wk[W_X + 1]) / Ts;
+        T = lp[LFTSYNC];
+        if (e0 * ed0 < 0 && ms_abs(ed0) * T > 3 * ms_abs(e0)) T = 3 * ms_abs(e0) / ms_abs(ed0);
+        T = ms_max(T, Ts);
+        ls[LFPLANNED] = 1;
+        ls[LFT0] = t;
+        ls[LFE0] = e0;
+        ls[LFED0] = ed0;
+        ls[LFT] = T;
+        ls[LFEEND] = e0 >= 0 ? -DELTA_RAD_S : DELTA_RAD_S;
+    }
+    tau = t - ls[LFT0];
+    T = ls[LFT];
+    e_now = plan_slip(ls[LFE0], ls[LFED0], ls[LFEEND], T, tau);
+    e_next = plan_slip(ls[LFE0], ls[LFED0], ls[LFEEND], T, tau + Ts);
+    ed_des = (e_next - e_now) / Ts - lp[LFKEPS] * (eps - e_now);
+    cap = lp[LFCS] * ms_min(tau / T, 1);  /* capacity scheduled up over the plan */
+    ls[L_CAPCMD] = cap;
+    Tc_hat = k_clutch_signed(k_clutch_mean(lp, ls, cap), eps);
+    T_m = k_demand_tracking_motor(lp, Td, Tc_hat, wk[W_R], wm, lp[LFKV]);
+    a_m = k_motor_accel(lp, wm, T_m + Tc_hat);
+    ls[L_CALLED] = 1;
+    wk[W_U] = T_m;
+    wk[W_U + 1] = k_clutch_signed(cap, eps);
+    wk[W_U + 2] = lp[P_JE] * (a_m - ed_des) + lp[P_BE] * we + Tc_hat;  /* (5) engine side */
+}
+
+void ms_law_commit(ms_controller *c, const ms_real *lp)
+{
+    ms_real *ls = c->ls;
+    const ms_real *cmd = c->cmd;
+    ls[L_CALLED] = 0;
+    k_clutch_commit(lp, ls, cmd[C_TC]);
+}
+
+void ms_law_reset(ms_controller *c, const ms_real *lp)
+{
+    int i;
+    (void)lp;
+    for (i = 0; i < MS_N_LS; ++i) c->ls[i] = 0;
+}
+
+int ms_law_design_means(ms_controller *c, const ms_real *lp)
+{
+    (void)c;
+    (void)lp;
+    return 0;
+}

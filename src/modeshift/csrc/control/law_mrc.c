@@ -1,0 +1,79 @@
+/* law_mrc.c - the law mrc: model matching of both speeds to the reference model (26)-(27) (modeshift.control.mrc).
+ * The package's own source, shipped unchanged; its offsets and constants from ms_config.h. */
+#include "ms_coordination.h"
+
+void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real wm_in, ms_real we_in,
+                 ms_real t, ms_real tau_in, ms_real Td, int mode, int est_on)
+{
+    ms_real *ls = c->ls;
+    ms_real *wk = c->wk;
+    ms_real wm = wk[W_X + 2];
+    ms_real we = wk[W_X + 3];
+    ms_real eps = wm - we;
+    (void)sp;
+    (void)wm_in;
+    (void)we_in;
+    (void)t;
+    (void)tau_in;
+    (void)Td;
+    (void)mode;
+    (void)est_on;
+    ms_real wr = wk[W_R];
+    ms_real cap = ms_min(lp[MRRATE] * lp[P_TS] * ls[MRCNT], lp[P_CAP]);  /* ramp from the mode-3 entry */
+    ms_real Tc_hat, wr1, e_m, e_e, ff_m, ff_e, T_m, T_e;
+    ls[MRCNT] += 1;
+    ls[L_CAPCMD] = cap;
+    Tc_hat = k_clutch_signed(k_clutch_mean(lp, ls, cap), eps);
+    wr1 = k_reference_next_speed(sp, wr, Td);  /* (27) */
+    e_m = wm - wr;
+    e_e = we - wr;
+    ff_m = (wr1 - lp[MRAM] * wr - lp[MRDM]) / lp[MRGM];  /* keeps e_m = 0 in (7) */
+    ff_e = (wr1 - lp[MRAE] * wr) / lp[MRGE];
+    T_m = ff_m - lp[MRK1M] * e_m - lp[MRK2M] * ls[MRZM] - Tc_hat;
+    T_e = ff_e - lp[MRK1E] * e_e - lp[MRK2E] * ls[MRZE] + Tc_hat;
+    ls[MREM] = e_m;
+    ls[MREE] = e_e;
+    ls[MRFFM] = ff_m;
+    ls[MRFFE] = ff_e;
+    ls[MRTHAT] = Tc_hat;
+    ls[MRTM] = T_m;
+    ls[MRTE] = T_e;
+    ls[L_CALLED] = 1;
+    wk[W_U] = T_m;
+    wk[W_U + 1] = k_clutch_signed(cap, eps);
+    wk[W_U + 2] = T_e;
+}
+
+void ms_law_commit(ms_controller *c, const ms_real *lp)
+{
+    ms_real *ls = c->ls;
+    const ms_real *cmd = c->cmd;
+    if (ls[L_CALLED] != 0) {  /* the error integrals, conditioned where the limiter acted */
+        if (ms_abs(cmd[C_TM] - ls[MRTM]) > MR_TOL) {
+            ms_real v = cmd[C_TM] + ls[MRTHAT] - ls[MRFFM];
+            ls[MRZM] = -(v + lp[MRK1M] * ls[MREM]) / lp[MRK2M];
+        }
+        if (ms_abs(cmd[C_TE] - ls[MRTE]) > MR_TOL) {
+            ms_real v = cmd[C_TE] - ls[MRTHAT] - ls[MRFFE];
+            ls[MRZE] = -(v + lp[MRK1E] * ls[MREE]) / lp[MRK2E];
+        }
+        ls[MRZM] += ls[MREM];
+        ls[MRZE] += ls[MREE];
+        ls[L_CALLED] = 0;
+    }
+    k_clutch_commit(lp, ls, cmd[C_TC]);
+}
+
+void ms_law_reset(ms_controller *c, const ms_real *lp)
+{
+    int i;
+    (void)lp;
+    for (i = 0; i < MS_N_LS; ++i) c->ls[i] = 0;
+}
+
+int ms_law_design_means(ms_controller *c, const ms_real *lp)
+{
+    (void)c;
+    (void)lp;
+    return 0;
+}

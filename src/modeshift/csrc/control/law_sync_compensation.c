@@ -1,0 +1,65 @@
+/* law_sync_compensation.c - the law sync-compensation: engine speed PI, slip-scheduled clutch, motor compensation (modeshift.control.sync_compensation).
+ * The package's own source, shipped unchanged; its offsets and constants from ms_config.h. */
+#include "ms_coordination.h"
+
+void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real wm_in, ms_real we_in,
+                 ms_real t, ms_real tau_in, ms_real Td, int mode, int est_on)
+{
+    ms_real *ls = c->ls;
+    ms_real *wk = c->wk;
+    ms_real wm = wk[W_X + 2];
+    ms_real we = wk[W_X + 3];
+    ms_real eps = wm - we;
+    (void)sp;
+    (void)wm_in;
+    (void)we_in;
+    (void)t;
+    (void)tau_in;
+    (void)Td;
+    (void)mode;
+    (void)est_on;
+    ms_real cap, Tc_hat, T_m, a_m, e, v;
+    if (mode == MODE_SPEEDUP) {
+        cap = 0;  /* mode 2: clutch open */
+    } else {
+        cap = lp[SYCS] * ms_max(0, 1 - ms_abs(eps) / lp[SYEB]);  /* capacity rising near synchronisation */
+    }
+    ls[L_CAPCMD] = cap;
+    Tc_hat = k_clutch_signed(k_clutch_mean(lp, ls, cap), eps);
+    T_m = Td - Tc_hat;                        /* motor compensates the estimated clutch torque */
+    a_m = k_motor_accel(lp, wm, T_m + Tc_hat);
+    e = eps;                                  /* engine speed error to the motor speed */
+    v = lp[P_JE] * a_m + lp[P_BE] * we + Tc_hat + lp[SYKP] * e + ls[SYLI];  /* (5) engine side, ff + PI */
+    ls[SYLV] = v;
+    ls[SYLE] = e;
+    ls[L_CALLED] = 1;
+    wk[W_U] = T_m;
+    wk[W_U + 1] = k_clutch_signed(cap, eps);
+    wk[W_U + 2] = v;
+}
+
+void ms_law_commit(ms_controller *c, const ms_real *lp)
+{
+    ms_real *ls = c->ls;
+    const ms_real *cmd = c->cmd;
+    if (ls[L_CALLED] != 0) {  /* back-calculation anti-windup on the final engine command */
+        ms_real Ts = lp[P_TS];
+        ls[SYLI] += Ts * (lp[SYKI] * ls[SYLE] + lp[SYKAW] * (cmd[C_TE] - ls[SYLV]));
+        ls[L_CALLED] = 0;
+    }
+    k_clutch_commit(lp, ls, cmd[C_TC]);
+}
+
+void ms_law_reset(ms_controller *c, const ms_real *lp)
+{
+    int i;
+    (void)lp;
+    for (i = 0; i < MS_N_LS; ++i) c->ls[i] = 0;
+}
+
+int ms_law_design_means(ms_controller *c, const ms_real *lp)
+{
+    (void)c;
+    (void)lp;
+    return 0;
+}

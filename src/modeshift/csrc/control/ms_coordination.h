@@ -1,0 +1,43 @@
+/* ms_coordination.h - what the literature's laws share (modeshift.control.coordination): the clutch torque
+ * estimate and its actuator model, the motor side of (5), the reference model (27).  The package's own source,
+ * shipped unchanged; the offsets P_*, L_* from ms_config.h. */
+#ifndef MS_COORDINATION_H
+#define MS_COORDINATION_H
+
+#include "ms_internal.h"
+
+static inline ms_real k_saturate(ms_real x) { return ms_min(ms_max(x, -1), 1); }
+
+/* -capacity while the engine is slower (eps >= 0), +capacity while faster (eq. (5)) */
+static inline ms_real k_clutch_signed(ms_real cap, ms_real eps) { return eps >= 0 ? -cap : cap; }
+
+/* mean capacity over the sample of the clutch actuator's first-order model */
+static inline ms_real k_clutch_mean(const ms_real *lp, const ms_real *ls, ms_real cap)
+{
+    return lp[P_CPHI] * ls[L_CLAG] + (1 - lp[P_CPHI]) * cap;
+}
+
+static inline void k_clutch_commit(const ms_real *lp, ms_real *ls, ms_real T_c_final)
+{
+    ls[L_CLAG] = lp[P_CE] * ls[L_CLAG] + (1 - lp[P_CE]) * ms_abs(T_c_final);
+}
+
+/* (5) motor side: (T - b'_m w_m - T_wh0 / i) / J'_m */
+static inline ms_real k_motor_accel(const ms_real *lp, ms_real wm, ms_real T)
+{
+    return (T - lp[P_BM] * wm - lp[P_LOAD]) / lp[P_JM];
+}
+
+/* (27) */
+static inline ms_real k_reference_next_speed(const ms_real *sp, ms_real w_ref, ms_real Td)
+{
+    return sp[SP_REF_A] * w_ref + sp[SP_REF_B] * Td - sp[SP_REF_C];
+}
+
+static inline ms_real k_demand_tracking_motor(const ms_real *lp, ms_real Td, ms_real Tc_hat, ms_real w_ref, ms_real wm,
+                                       ms_real k_v)
+{
+    return Td - Tc_hat + lp[P_JM] * k_v * (w_ref - wm);
+}
+
+#endif

@@ -1,0 +1,54 @@
+/* ms_internal.h - modeshift's controller: what its files share (not part of the interface).
+ *
+ * The package's own source, shipped unchanged.  Each function of the controller is the C twin of one compiled
+ * (numba) function of modeshift.control and keeps its order of operations, so that in double the commands equal
+ * the Python controller's:
+ *
+ *     ms_limiter.c     ms_engine_full_load, ms_motor_torque_limit   modeshift.physics
+ *                      ms_magnitude_bounds, ms_project,             modeshift.control.limiter
+ *                      ms_limit_command
+ *     ms_estimator.c   ms_estimator_pre                             modeshift.control.observer
+ *     ms_supervisor.c  ms_strategy_reset, ms_strategy_step          modeshift.control.pipeline, .supervisor, .ems
+ *     law_<name>.c     ms_law_step, ms_law_reset, ms_law_commit,    the law's module (one file per law;
+ *                      ms_law_design_means                          only the controller's own is compiled)
+ *
+ * Indices into the packed rows (SP_*, SS_*, W_*, C_*) are the Python layout's (modeshift.control.layout),
+ * written into ms_config.h by the generator.
+ */
+#ifndef MS_INTERNAL_H
+#define MS_INTERNAL_H
+
+#include <math.h> /* NAN only: no libm call */
+#include "ms_controller.h"
+
+#define MS_NAN ((ms_real)NAN)
+
+/* helpers (no libm: a control unit's compiler inlines these) */
+static inline ms_real ms_abs(ms_real x) { return x < 0 ? -x : x; }
+static inline ms_real ms_min(ms_real a, ms_real b) { return b < a ? b : a; }
+static inline ms_real ms_max(ms_real a, ms_real b) { return b > a ? b : a; }
+static inline int ms_isnan(ms_real x) { return x != x; }
+static inline int ms_isfinite(ms_real x) { return x == x && x - x == 0; }
+
+/* the limiter: ms_limiter.c */
+void ms_magnitude_bounds(const ms_real *sp, ms_real wm, ms_real we, int slipping, ms_real *out, int o_lo, int o_hi);
+void ms_project(const ms_real *sp, ms_real *w, int o_u, int o_prev, int o_lo, int o_hi, int o_out);
+void ms_limit_command(const ms_real *sp, ms_real *ss, ms_real wm, ms_real we, ms_real *cmd, ms_real *wk);
+
+/* the estimator: ms_estimator.c */
+void ms_estimator_pre(const ms_real *sp, ms_real *ss, int has_means, ms_real y0, ms_real y1, ms_real *wk,
+                      ms_real *wm, ms_real *we);
+
+/* the pipeline: ms_supervisor.c */
+void ms_strategy_reset(ms_controller *c, const ms_real *sp, const ms_real *lp);
+void ms_strategy_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real t, ms_real ym, ms_real ye,
+                      ms_real Td, int request);
+
+/* the law: law_<name>.c (the law's constants lp, its memory c->ls, the sample's scratch c->wk) */
+void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real wm, ms_real we, ms_real t,
+                 ms_real tau, ms_real Td, int mode, int est_on);
+void ms_law_reset(ms_controller *c, const ms_real *lp);
+void ms_law_commit(ms_controller *c, const ms_real *lp);
+int ms_law_design_means(ms_controller *c, const ms_real *lp);
+
+#endif
