@@ -1,4 +1,4 @@
-"""Golden commands of the generated C controllers: ``python record_codegen.py OUT.json`` (``PYTHONPATH=<checkout>/src``).
+"""Golden commands of the generated C controllers: ``python record_codegen.py OUT.json`` (PYTHONPATH=<checkout>/src).
 
 For every strategy the generator supports, on ``paper-2014`` and ``realistic``, in double and in float, the
 generated controller is compiled with the system C compiler and closed around modeshift's plant
