@@ -148,7 +148,8 @@ def test_simulate_fmu_with_recorded_inputs_reproduces_the_recorded_commands(fmus
 
 def test_fmu_parameters_and_request(fmus):
     """Parameters set before initialisation act (the threshold off: only the request starts the
-    transition); an out-of-range parameter makes initialisation fail; the wrong step size is refused."""
+    transition); an out-of-range parameter makes initialisation fail; a step that does not continue the
+    previous one is refused (a step of two samples is a step like any other)."""
     sc, b = fmus("paper-2014", "paper-mpc")
     ctrl = FmuController(b.path, {"fmu.transition_by_speed": False})
     try:
@@ -162,8 +163,9 @@ def test_fmu_parameters_and_request(fmus):
     bad.fmu.freeInstance()
     ok = FmuController(b.path)
     ok.reset()
+    ok.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=2 * ok.Ts)
     with pytest.raises(FMICallException):
-        ok.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=2 * ok.Ts)
+        ok.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=ok.Ts)  # t = 0 again
     ok.close()
 
 

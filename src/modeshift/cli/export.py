@@ -118,13 +118,16 @@ def fmu_command(
         Output folder.
     """
     from ..export.cbuild import find_compiler
-    from ..export.fmu import build_fmu
+    from ..export.fmu import BuildError, build_fmu
 
     _prepare(controller, ctype)
     sc = scenario_from_options(scenario, set_)
     if find_compiler() is None:
         raise UsageError("fmu: no C compiler found (set CC, or install cc/gcc); the FMU's binary is built here")
-    b = build_fmu(sc, controller, out, ctype, limiter)
+    try:
+        b = build_fmu(sc, controller, out, ctype, limiter)
+    except BuildError as exc:
+        raise UsageError(f"fmu: {exc.summary} (the C compiler is $CC, or cc/gcc)") from None
     _warn(b.code.warnings)
     console.print(f"wrote {b.path} (FMI 2.0 co-simulation, model identifier {b.model_identifier})", markup=False,
                   highlight=False)

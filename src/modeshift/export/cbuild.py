@@ -168,6 +168,9 @@ class CController:
                              "out of range")
         self.request = 0
         """The transition request passed with every step (0: none)."""
+        self._lib.ms_step.restype = ctypes.c_int
+        self.rc = 0
+        """``ms_step``'s return value of the last step (0, or ``MS_STEP_REJECTED`` = 1: input refused)."""
 
     def reset(self, seed: int | None = None) -> None:
         """``ms_reset``: back to mode 1 with no memory.
@@ -180,7 +183,7 @@ class CController:
         self._lib.ms_reset(self._state)
 
     def step_raw(self, omega_m_rad_s: float, omega_e_rad_s: float, T_dem_Nm: float, request: int = 0):  # noqa: ANN201
-        """One ``ms_step``; returns the ``ms_output`` struct (reused by the next call).
+        """One ``ms_step``; returns the ``ms_output`` struct (reused by the next call), its return value in ``rc``.
 
         Parameters
         ----------
@@ -196,7 +199,7 @@ class CController:
         i.omega_e_rad_s = omega_e_rad_s
         i.T_dem_Nm = T_dem_Nm
         i.transition_request = request
-        self._lib.ms_step(self._state, ctypes.byref(i), ctypes.byref(self.out))
+        self.rc = int(self._lib.ms_step(self._state, ctypes.byref(i), ctypes.byref(self.out)))
         return self.out
 
     def step(self, meas: Measurement) -> Command:

@@ -109,10 +109,10 @@ def config_header(*, title: str, emitter: LawEmitter, tun: list[Tunable], ctype:
     from .. import __version__
 
     T = ctype
-    notes = "".join(f" * {comment_text(n, 400)}\n" for n in emitter.header_notes())
+    notes = "".join(f" * {comment_text(n, None)}\n" for n in emitter.header_notes())
     params = "".join(
         f"    {'int' if t.boolean else 'ms_real'} {t.c_name};"
-        f"{' ' * max(1, 34 - len(t.c_name))}/* {comment_text(t.unit)}: {comment_text(t.doc, 400)} */\n"
+        f"{' ' * max(1, 34 - len(t.c_name))}/* {comment_text(t.unit)}: {comment_text(t.doc, None)} */\n"
         for t in tun)
     qp = getattr(emitter, "qp", None)
     base = [("MS_SAMPLE_TIME_S", c_real(Ts, T)), ("MS_N_SP", str(sizes["sp"])), ("MS_N_LP", str(sizes["lp"])),

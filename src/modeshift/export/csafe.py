@@ -1,14 +1,17 @@
 """What generated C may contain of user text and numbers: a whitelist, never an escape list.
 
-A scenario's name, a controller's name or any other string that reaches generated C
-(a comment, an identifier, an XML attribute of an FMU) passes through one of these
-functions first.  They *keep* only what is known to be harmless and replace everything
-else, so no input -- whatever the loader let through -- can close a comment (``*/``),
-start a preprocessor line (``#include``), continue a line (``\\``), form a trigraph
-(``??/``) or put code after a comment:
+A scenario's name, a controller's name, a field's documentation or any other string that reaches generated C
+(a comment, an identifier) or an FMU's XML passes through one of these functions first.  They keep the text
+readable -- "mode 1 -> 2", "the MPC's own clutch", "|slip|" stay as written -- and change only what could
+act, so that no input, whatever the loader let through, can close a comment (``*/``), open a nested one, start
+a preprocessor line (``#include``), continue a line (``\\``), form a trigraph (``??/``) or put code after a
+comment:
 
-* :func:`comment_text` keeps letters, digits, space and ``- _ . , : ( ) = +``, at most
-  80 characters, and replaces any other character by ``?``-free ``_``;
+* :func:`comment_text` keeps printable ASCII but ``#`` and ``\\`` (each becomes ``_``), breaks ``*/`` and
+  ``/*`` apart (``* /``, ``/ *``) and ``??`` (``?_?``), turns line breaks and tabs into spaces and any other
+  character into ``_``; at most ``limit`` characters (none: the whole text);
+* :func:`xml_text` keeps every character XML 1.0 allows (the text is then escaped by
+  :func:`xml.sax.saxutils.quoteattr` where it is written) and replaces the others by ``_``;
 * :func:`c_identifier` keeps ``[A-Za-z0-9_]`` (others become ``_``), never starts with a
   digit and is at most 48 characters;
 * :func:`c_real` writes a finite float as a C literal that reads back bit-identically in
@@ -20,29 +23,56 @@ from __future__ import annotations
 import math
 import re
 
-__all__ = ["comment_text", "c_identifier", "c_real", "c_array", "c_init"]
+__all__ = ["comment_text", "xml_text", "c_identifier", "c_real", "c_array", "c_init"]
 
-_COMMENT_KEEP = re.compile(r"[^A-Za-z0-9 \-_.,:()=+]")
+_COMMENT_DROP = re.compile(r"[^ -~]|[#\\]")
 _IDENT_KEEP = re.compile(r"[^A-Za-z0-9_]")
+_XML_DROP = re.compile("[^\t\n\r\x20-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
 
 
-def comment_text(text: object, limit: int = 80) -> str:
-    """``text`` reduced to characters that are harmless inside a C block comment (module docstring).
+def comment_text(text: object, limit: int | None = 80) -> str:
+    """``text`` made harmless inside a C block comment, its words kept (module docstring).
 
     Parameters
     ----------
     text : object
         Any value; its ``str`` is filtered.
-    limit : int
-        Longest result, characters.
+    limit : int or None
+        Longest result, characters (None: no limit).
 
     Examples
     --------
     >>> comment_text('demo */ int x; /* ')
-    'demo __ int x_ __ '
+    'demo * / int x; / * '
+    >>> comment_text("vehicle speed that starts the transition (mode 1 -> 2), the MPC's own |slip|")
+    "vehicle speed that starts the transition (mode 1 -> 2), the MPC's own |slip|"
     """
-    s = _COMMENT_KEEP.sub("_", str(text))
-    return s[:limit]
+    s = re.sub(r"[\r\n\t]", " ", str(text))
+    s = _COMMENT_DROP.sub("_", s)
+    while "*/" in s or "/*" in s or "??" in s:
+        s = s.replace("*/", "* /").replace("/*", "/ *").replace("??", "?_?")
+    if limit is not None and len(s) > limit:
+        s = s[:limit]
+        if s.endswith("*") or s.endswith("/") or s.endswith("?"):
+            s = s[:-1] + "_"  # the comment's own "*/" follows
+    return s
+
+
+def xml_text(text: object) -> str:
+    """``text`` with only the characters XML 1.0 allows (others become ``_``), for an escaped attribute.
+
+    Parameters
+    ----------
+    text : object
+        Any value; its ``str`` is filtered.
+
+    Examples
+    --------
+    >>> from xml.sax.saxutils import quoteattr
+    >>> print(quoteattr(xml_text("mode 1 -> 2 & the MPC's <clutch>")))
+    "mode 1 -&gt; 2 &amp; the MPC's &lt;clutch&gt;"
+    """
+    return _XML_DROP.sub("_", str(text))
 
 
 def c_identifier(text: object, limit: int = 48) -> str:

@@ -20,13 +20,18 @@ Variables (value references in brackets):
   controller's tunable values (:class:`~.codegen.Tunable`), from [100] (Reals) and [200]
   (Booleans).
 
-Timing: the FMU is a sampled controller of period ``T_s`` (``DefaultExperiment/stepSize``;
-``canHandleVariableCommunicationStepSize = false``: ``fmi2DoStep`` refuses any other step).
-Its outputs depend on its inputs at the same communication point: a host sets the
-measurement at ``t_k``, reads the command (computed on first read; re-computed if the
-inputs are set again at ``t_k``) and applies it over ``[t_k, t_k + T_s]``; ``fmi2DoStep``
-then closes the sample (computing it first if the outputs were not read).  After
-``fmi2DoStep(t_k, T_s)`` the outputs are that command until inputs are set at ``t_{k+1}``.
+Timing: the FMU is a sampled controller of period ``T_s`` (``DefaultExperiment/stepSize``) that takes
+communication steps of any size (``canHandleVariableCommunicationStepSize = true``).  Its samples fire at
+``t_k = t_0 + k T_s``: a step ``[t, t + h)`` runs each sample whose instant it contains -- the one at ``t``
+from the inputs set at ``t`` (computed when the outputs are first read, again if the inputs are set again),
+those strictly inside from the same inputs (held over the step, FMI 2.0's rule) -- and a step that ends between
+two instants runs none there (the outputs hold the last command).  ``currentCommunicationPoint`` must continue
+the previous step; instants within ``1e-6 T_s`` of a communication point count as at it.  Non-finite or
+implausible inputs and steps are refused with ``fmi2Error`` and change nothing (``csrc/fmu/fmu_wrapper.c``).
+
+The FMU's ``sources/`` holds every C file flat (the package's own, ``ms_config.h``, the wrapper and, for the QP
+laws, OSQP's generated code), all listed in ``<SourceFiles>``: a tool builds the binary with ``sources/`` as
+its only include folder (``fmpy.build.build_platform_binary``).
 """
 
 from __future__ import annotations
@@ -42,12 +47,12 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from ..scenario import Scenario
-from .cbuild import build_objects, find_compiler, platform_suffix
+from .cbuild import find_compiler, platform_suffix
 from .codegen import CFLAGS, ControllerCode, generate_controller
-from .csafe import c_identifier, c_real, comment_text
+from .csafe import c_identifier, c_real, comment_text, xml_text
 from .csource import fmu_source
 
-__all__ = ["FmuBuild", "build_fmu", "fmi_headers", "fmi_platform", "model_description"]
+__all__ = ["FmuBuild", "BuildError", "build_fmu", "fmi_headers", "fmi_platform", "model_description"]
 
 VR_IN = {"omega_m_rad_s": 0, "omega_e_rad_s": 1, "T_dem_Nm": 2}
 VR_OUT = {"T_m_Nm": 10, "T_c_Nm": 11, "T_e_Nm": 12, "omega_ref_rad_s": 13, "T_m_lock_Nm": 14, "T_c_lock_Nm": 15,
@@ -112,11 +117,12 @@ def _var(name: str, vr: int, causality: str, variability: str, desc: str, typ: s
          initial: str | None = None) -> str:
     ini = f" initial={quoteattr(initial)}" if initial else ""
     return (f'    <ScalarVariable name={quoteattr(name)} valueReference="{vr}" causality={quoteattr(causality)} '
-            f'variability={quoteattr(variability)}{ini} description={quoteattr(comment_text(desc, 200))}>'
+            f'variability={quoteattr(variability)}{ini} description={quoteattr(xml_text(desc))}>'
             f'<{typ}{extra}/></ScalarVariable>\n')
 
 
-def model_description(code: ControllerCode, model_identifier: str, duration_s: float, guid: str = "") -> str:
+def model_description(code: ControllerCode, model_identifier: str, duration_s: float, guid: str = "",
+                      sources: list[str] | None = None) -> str:
     """``modelDescription.xml`` of the controller's FMU (FMI 2.0 co-simulation; module docstring).
 
     Parameters
@@ -129,6 +135,8 @@ def model_description(code: ControllerCode, model_identifier: str, duration_s: f
         Stop time of the default experiment (the scenario's run length), s.
     guid : str
         The GUID (empty: the text without it, from which the GUID is hashed).
+    sources : list of str, optional
+        The C files in ``sources/`` (``<SourceFiles>``).
     """
     from .. import __version__
 
@@ -188,14 +196,17 @@ def model_description(code: ControllerCode, model_identifier: str, duration_s: f
                      'dependent dependent"/>' for i in outputs)
     inits = "\n".join(f'      <Unknown index="{i}"/>' for i in outputs)
     once = "true" if code.single_instance else "false"
-    desc = comment_text(f"{code.controller} torque coordination controller, scenario {code.scenario_name}", 200)
+    desc = xml_text(f"{code.controller} torque coordination controller, scenario {code.scenario_name}")
+    files = "".join(f'\n      <File name={quoteattr(n)}/>' for n in sources or [])
+    source_files = f">\n    <SourceFiles>{files}\n    </SourceFiles>\n  </CoSimulation>" if files else "/>"
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName={quoteattr(model_identifier)} guid={quoteattr(guid)}
   description={quoteattr(desc)} generationTool={quoteattr("modeshift " + comment_text(__version__))}
   variableNamingConvention="structured" numberOfEventIndicators="0">
-  <CoSimulation modelIdentifier={quoteattr(model_identifier)} canHandleVariableCommunicationStepSize="false"
+  <CoSimulation modelIdentifier={quoteattr(model_identifier)} canHandleVariableCommunicationStepSize="true"
     canBeInstantiatedOnlyOncePerProcess="{once}" canNotUseMemoryManagementFunctions="false"
-    canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>
+    canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"\
+{source_files}
   <UnitDefinitions>
     {units}
   </UnitDefinitions>
@@ -240,43 +251,42 @@ def build_fmu(scenario: Scenario, controller: str, out: Path, ctype: str = "doub
 
     Raises
     ------
-    RuntimeError
-        No C compiler, or compilation failed.
+    BuildError
+        No C compiler, or compilation failed (:attr:`BuildError.summary`: one line).
     """
     cc = cc or find_compiler()
     if cc is None:
-        raise RuntimeError("no C compiler found (set CC, or install cc/gcc): the FMU's binary is built here")
+        raise BuildError("no C compiler found (set CC, or install cc/gcc): the FMU's binary is built here")
     code = generate_controller(scenario, controller, ctype, limiter)
     ident = c_identifier("modeshift_" + controller)
-    md0 = model_description(code, ident, float(scenario.sim.duration_s))
-    digest = hashlib.sha256((md0 + code.config).encode() + b"".join(code.files.values())).hexdigest()
-    guid = "{" + f"{digest[:8]}-{digest[8:12]}-{digest[12:16]}-{digest[16:20]}-{digest[20:32]}" + "}"
-    md = model_description(code, ident, float(scenario.sim.duration_s), guid)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="modeshift-fmu-") as tmp:
-        root = Path(tmp)
+        root = Path(tmp) / "fmu"
         src = root / "sources"
-        code.write(src)
-        (src / "ms_config.h").write_text(code.config_with([("MS_FMU_GUID", f'"{guid}"')]))
+        code.write(Path(tmp) / "generated")
+        names = _flatten(Path(tmp) / "generated", src)
         (src / "fmu_wrapper.c").write_bytes(fmu_source("fmu_wrapper.c"))
-        objs = build_objects(code, src, cc)
-        wrap_o = src / "fmu_wrapper.o"
-        flags = [*CFLAGS, "-fPIC", f"-I{fmi_headers()}", f"-I{src}"]
-        res = subprocess.run([cc, *flags, "-c", str(src / "fmu_wrapper.c"), "-o", str(wrap_o)], capture_output=True,
-                             text=True)
-        if res.returncode != 0:
-            raise RuntimeError(f"{cc} failed on fmu_wrapper.c:\n{res.stderr}")
+        c_files = sorted(n for n in [*names, "fmu_wrapper.c"] if n.endswith(".c"))
+        md0 = model_description(code, ident, float(scenario.sim.duration_s), "", c_files)
+        digest = hashlib.sha256((md0 + code.config).encode() + b"".join(code.files.values())).hexdigest()
+        guid = "{" + f"{digest[:8]}-{digest[8:12]}-{digest[12:16]}-{digest[16:20]}-{digest[20:32]}" + "}"
+        (src / "ms_config.h").write_text(code.config_with([("MS_FMU_GUID", f'"{guid}"')]))
+        ours = {*code.files, "fmu_wrapper.c"}
+        objs = []
+        for name in c_files:
+            flags = [*CFLAGS] if name in ours else ["-std=c99", "-O2", "-w"]  # OSQP's code: third-party flags
+            obj = Path(tmp) / (name[:-2] + ".o")
+            _run([cc, *flags, "-fPIC", f"-I{src}", f"-I{fmi_headers()}", "-c", str(src / name), "-o", str(obj)],
+                 f"{Path(cc).name} failed on {name}")
+            objs.append(obj)
         bindir = root / "binaries" / fmi_platform()
         bindir.mkdir(parents=True)
         lib = bindir / (ident + platform_suffix())
-        cmd = [cc, "-shared", "-o", str(lib), *map(str, objs), str(wrap_o)] + (["-lm"] if code.needs_libm else [])
-        res = subprocess.run(cmd, capture_output=True, text=True)
-        if res.returncode != 0:
-            raise RuntimeError(f"linking {lib.name} failed:\n{res.stderr}")
-        for o in [*objs, wrap_o]:
-            o.unlink()
-        (root / "modelDescription.xml").write_text(md)
+        _run([cc, "-shared", "-o", str(lib), *map(str, objs)] + (["-lm"] if code.needs_libm else []),
+             f"linking {lib.name} failed")
+        (root / "modelDescription.xml").write_text(model_description(code, ident, float(scenario.sim.duration_s),
+                                                                     guid, c_files))
+        out.mkdir(parents=True, exist_ok=True)
         fmu = out / (ident + ".fmu")
         tmp_fmu = out / (ident + ".fmu.part")
         with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zf:
@@ -286,3 +296,36 @@ def build_fmu(scenario: Scenario, controller: str, out: Path, ctype: str = "doub
         os.replace(tmp_fmu, fmu)
     return FmuBuild(fmu, ident, code, guid)
 
+
+class BuildError(RuntimeError):
+    """The FMU's binary could not be built: no compiler, or the compiler failed (the message's first line says
+    which file and why; the rest is the compiler's output)."""
+
+    @property
+    def summary(self) -> str:
+        """The message's first line."""
+        return str(self).splitlines()[0] if str(self) else "the FMU's build failed"
+
+
+def _run(cmd: list[str], what: str) -> None:
+    try:
+        res = subprocess.run(cmd, capture_output=True, text=True)
+    except OSError as exc:
+        raise BuildError(f"{what}: {exc.strerror or exc}") from None
+    if res.returncode != 0:
+        first = next((ln.strip() for ln in res.stderr.splitlines() if ln.strip()), "no message")
+        raise BuildError(f"{what} (exit status {res.returncode}): {first}\n{res.stderr}")
+
+
+def _flatten(generated: Path, src: Path) -> list[str]:
+    """The C files of a generated controller folder (OSQP's tree too) copied flat into ``src``; their names."""
+    src.mkdir(parents=True)
+    names: list[str] = []
+    for path in sorted(generated.rglob("*")):
+        if not path.is_file() or path.suffix not in (".c", ".h"):
+            continue
+        if (src / path.name).exists():
+            raise BuildError(f"two C files named {path.name} in the FMU's sources")
+        (src / path.name).write_bytes(path.read_bytes())
+        names.append(path.name)
+    return names

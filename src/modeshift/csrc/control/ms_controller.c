@@ -161,15 +161,35 @@ void ms_reset(ms_controller *c)
 {
     c->k = 0;
     ms_strategy_reset(c, c->sp, MS_LP(c));
+    /* the command before the first sample (what a refused first sample leaves): mode 1, no torque, nothing
+     * armed; every sample writes all of it */
+    c->cmd[C_MODE] = MODE_EV;
+    c->cmd[C_WREF] = MS_NAN;
+    c->cmd[C_LKM] = MS_NAN;
+    c->cmd[C_LKC] = MS_NAN;
+    c->cmd[C_LKE] = MS_NAN;
+}
+
+/* a measurement the controller can act on: finite, and speeds and demand of plausible magnitude */
+static int input_ok(const ms_input *in)
+{
+    return ms_isfinite(in->omega_m_rad_s) && ms_abs(in->omega_m_rad_s) <= MS_INPUT_SPEED_MAX_RAD_S
+           && ms_isfinite(in->omega_e_rad_s) && ms_abs(in->omega_e_rad_s) <= MS_INPUT_SPEED_MAX_RAD_S
+           && ms_isfinite(in->T_dem_Nm) && ms_abs(in->T_dem_Nm) <= MS_INPUT_TORQUE_MAX_NM;
 }
 
 int ms_step(ms_controller *c, const ms_input *in, ms_output *out)
 {
     const ms_real *cmd = c->cmd;
     ms_real t = (ms_real)c->k * MS_SAMPLE_TIME_S;
-    ms_strategy_step(c, c->sp, MS_LP(c), t, in->omega_m_rad_s, in->omega_e_rad_s, in->T_dem_Nm,
-                     in->transition_request != 0);
-    c->k += 1;
+    int rc = MS_STEP_OK;
+    if (input_ok(in)) {
+        ms_strategy_step(c, c->sp, MS_LP(c), t, in->omega_m_rad_s, in->omega_e_rad_s, in->T_dem_Nm,
+                         in->transition_request != 0);
+        c->k += 1;
+    } else {
+        rc = MS_STEP_REJECTED;  /* nothing changes: the previous command stands */
+    }
     out->T_m_Nm = cmd[C_TM];
     out->T_c_Nm = cmd[C_TC];
     out->T_e_Nm = cmd[C_TE];
@@ -180,7 +200,7 @@ int ms_step(ms_controller *c, const ms_input *in, ms_output *out)
     out->T_m_lock_Nm = cmd[C_LKM];
     out->T_c_lock_Nm = cmd[C_LKC];
     out->T_e_lock_Nm = cmd[C_LKE];
-    return MS_STEP_OK;
+    return rc;
 }
 
 unsigned long ms_sizeof_controller(void)
