@@ -273,7 +273,9 @@ def test_hostile_scenario_names_cannot_reach_the_code(tmp_path, name):
 
 
 def test_whitelists_and_literals():
-    assert comment_text("a */ b") == "a __ b"
+    assert comment_text("a */ b") == "a * / b" and comment_text("a /* b ??/") == "a / * b ?_?/"
+    assert comment_text("mode 1 -> 2, the MPC's own |slip|") == "mode 1 -> 2, the MPC's own |slip|"
+    assert comment_text("x" * 500, None) == "x" * 500
     assert comment_text("x" * 500) == "x" * 80
     assert c_identifier("offset-free-mpc") == "offset_free_mpc" and c_identifier("1a") == "_1a"
     for v in (0.1, 1 / 3, -2.5e-300, 123456789.0, 5e-324):

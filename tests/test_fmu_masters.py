@@ -147,7 +147,7 @@ def test_long_runs_with_any_step_run_one_sample_per_instant(fmus, tmp_path, stop
     f.exitInitializationMode()
     t, n_steps = 0.0, 0
     held = []  # the inputs in force at each sample instant
-    while t < stop - 1e-12 * stop:
+    while t < stop:  # to the stop time exactly: a final remainder of about 1e-13 s after the rounded steps
         h = min(h_s, stop - t)
         u = [140.0 + 0.01 * n_steps, 100.0, 50.0]  # above the switch speed: the transition runs, slip stays
         f.setReal(list(VR_IN.values()), u)
@@ -348,7 +348,8 @@ def test_sources_rebuild_with_fmpy_and_simulate_with_defaults(fmus, tmp_path, co
     assert any((unz / "binaries").rglob("*.so")) or any((unz / "binaries").rglob("*.dylib"))
     default = fmpy.simulate_fmu(str(unz))
     long = fmpy.simulate_fmu(str(unz), stop_time=100)
-    for res in (default, long):
+    shipped = fmpy.simulate_fmu(str(b.path), stop_time=100)  # the binary modeshift built, the same defaults
+    for res in (default, long, shipped):
         for name in ("T_m_Nm", "T_c_Nm", "T_e_Nm"):
             assert np.all(np.isfinite(res[name]))
     assert long["time"][-1] == 100.0

@@ -35,15 +35,16 @@ def _golden(key):
     return cmds, np.array(g["mode"]), np.array(g["engine_on"])
 
 
-def _assert_package_files(folder: Path, extra: dict[str, Path]) -> None:
-    """Every file in folder is ms_config.h, the Makefile, OSQP's generated code, or a package source unchanged."""
+def _assert_package_files(folder: Path, extra: dict[str, Path], osqp: frozenset = frozenset()) -> None:
+    """Every file in folder is ms_config.h, the Makefile, OSQP's generated code (under osqp/, or named in osqp
+    where the folder is flat), or a package source unchanged."""
     shipped = [p for p in folder.rglob("*") if p.is_file()]
     names = {p.relative_to(folder).as_posix() for p in shipped}
     assert "ms_config.h" in names
     ours = 0
     for p in shipped:
         rel = p.relative_to(folder).as_posix()
-        if rel in ("ms_config.h", "Makefile") or rel.startswith("osqp/"):
+        if rel in ("ms_config.h", "Makefile") or rel.startswith("osqp/") or rel in osqp:
             continue
         own = extra.get(rel, CSRC / "control" / rel)
         assert own.is_file(), f"{rel} is not a package source"
@@ -123,7 +124,12 @@ def test_fmu_ships_package_sources_with_the_simulations_commands(tmp_path, scena
     unz = tmp_path / "unzipped"
     with zipfile.ZipFile(b.path) as zf:
         zf.extractall(unz)
-    _assert_package_files(unz / "sources", {"fmu_wrapper.c": CSRC / "fmu" / "fmu_wrapper.c"})
+    osqp = frozenset()
+    if controller in QP_LAWS:  # the FMU's sources are flat: OSQP's files are those codegen writes under osqp/
+        generate_controller(sc, controller).write(tmp_path / "gen")
+        osqp = frozenset(p.name for p in (tmp_path / "gen" / "osqp").rglob("*") if p.suffix in (".c", ".h"))
+        assert osqp and not osqp & {p.name for p in CSRC.rglob("*")}
+    _assert_package_files(unz / "sources", {"fmu_wrapper.c": CSRC / "fmu" / "fmu_wrapper.c"}, osqp)
     ctrl = _FmuStepper(b.path, tmp_path / "x")
     try:
         res = lockstep(sc, controller, ctrl)
