@@ -314,7 +314,8 @@ def test_instance_name_is_copied_asan_master(fmus, tmp_path):
     guid = read_model_description(str(b.path)).guid
     (tmp_path / "master.c").write_text(MASTER_C.replace("GUID", '"' + guid + '"', 1)
                                        .replace("GUID,", '"' + guid + '",'))
-    sources = sorted(str(p) for p in (src / "sources").glob("*.c"))
+    listed = read_model_description(str(b.path)).buildConfigurations[0].sourceFileSets[0].sourceFiles
+    sources = [str(src / "sources" / n) for n in listed]
     exe = tmp_path / "master"
     build = subprocess.run(["gcc", "-std=c99", "-g", "-fsanitize=address", "-fno-omit-frame-pointer",
                             f"-I{src / 'sources'}", f"-I{fmi_headers()}", str(tmp_path / "master.c"), *sources,
@@ -341,7 +342,8 @@ def test_sources_rebuild_with_fmpy_and_simulate_with_defaults(fmus, tmp_path, co
         zf.extractall(unz)
     md = read_model_description(str(b.path))
     listed = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
-    assert sorted(listed) == sorted(p.name for p in (unz / "sources").glob("*.c"))
+    assert set(listed) <= {p.name for p in (unz / "sources").glob("*.c")}
+    assert "ms_unity.c" in listed and "fmu_wrapper.c" in listed and "ms_controller.c" not in listed  # included
     shutil.rmtree(unz / "binaries")
     (tmp_path / "build").mkdir()
     build_platform_binary(unz, tmp_path / "build")

@@ -118,7 +118,7 @@ def config_header(*, title: str, emitter: LawEmitter, tun: list[Tunable], ctype:
     base = [("MS_SAMPLE_TIME_S", c_real(Ts, T)), ("MS_N_SP", str(sizes["sp"])), ("MS_N_LP", str(sizes["lp"])),
             ("MS_N_SS", str(sizes["ss"])), ("MS_N_LS", str(sizes["ls"])), ("MS_N_WORK", str(sizes["wk"])),
             ("MS_N_CMD", str(sizes["cmd"])), ("MS_LAW_TUNABLE_LP", "1" if emitter.tunable_lp else "0"),
-            ("MS_LAW_QP", "1" if qp is not None else "0"),
+            ("MS_LAW_QP", "1" if qp is not None else "0"), ("MS_LAW_SOURCE", f'"{emitter.source}"'),
             ("MS_EST_KIND", str(C.EST_KALMAN if estimator else C.EST_NONE)),
             ("MS_LIM_KIND", str(C.LIM_BOUNDS if with_limiter else C.LIM_NONE))]
     phys = [("FULL_LOAD_N", str(physics.FULL_LOAD_RPM.size)), ("RPM_PER_RAD_S", c_real(physics.RPM_PER_RAD_S, T)),

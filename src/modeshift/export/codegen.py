@@ -35,7 +35,7 @@ from ..scenario.fields import SPECS
 from .cconfig import config_header
 from .claws import LawEmitter
 from .csafe import comment_text
-from .csource import CONTROL_COMMON, control_source
+from .csource import CONTROL_COMMON, UNITY, control_source
 from .emitters import emitter_for
 
 __all__ = ["Tunable", "ControllerCode", "generate_controller", "tunables_for", "shipped_files", "CFLAGS", "TYPES"]
@@ -181,8 +181,9 @@ class ControllerCode:
 
     @property
     def own_sources(self) -> list[str]:
-        """modeshift's C files to compile (the package's sources), relative to the output folder."""
-        return [n for n in self.files if n.endswith(".c")]
+        """modeshift's C files to compile, relative to the output folder: ``ms_unity.c`` (the controller as one
+        translation unit: it includes the other files and the law's) and the QP glue ``ms_qp.c``."""
+        return [UNITY, *(n for n in self.files if n == "ms_qp.c")]
 
     @property
     def sources(self) -> list[str]:

@@ -7,14 +7,17 @@ from __future__ import annotations
 
 import importlib.resources
 
-__all__ = ["CONTROL_COMMON", "control_source", "fmu_source", "CSRC_PACKAGE"]
+__all__ = ["CONTROL_COMMON", "UNITY", "control_source", "fmu_source", "CSRC_PACKAGE"]
 
 CSRC_PACKAGE = "modeshift"
 """The package whose ``csrc/`` folder holds the sources."""
 
-CONTROL_COMMON = ("ms_controller.h", "ms_internal.h", "ms_controller.c", "ms_supervisor.c", "ms_limiter.c",
-                  "ms_estimator.c")
+CONTROL_COMMON = ("ms_controller.h", "ms_internal.h", "ms_unity.c", "ms_controller.c", "ms_supervisor.c",
+                  "ms_limiter.c", "ms_estimator.c")
 """The controller's files every law ships with (``csrc/control``)."""
+
+UNITY = "ms_unity.c"
+"""The file that compiles the controller as one translation unit (it includes the others and the law's)."""
 
 
 def _read(folder: str, name: str) -> bytes:

@@ -30,8 +30,9 @@ the previous step; instants within ``1e-6 T_s`` of a communication point count a
 implausible inputs and steps are refused with ``fmi2Error`` and change nothing (``csrc/fmu/fmu_wrapper.c``).
 
 The FMU's ``sources/`` holds every C file flat (the package's own, ``ms_config.h``, the wrapper and, for the QP
-laws, OSQP's generated code), all listed in ``<SourceFiles>``: a tool builds the binary with ``sources/`` as
-its only include folder (``fmpy.build.build_platform_binary``).
+laws, OSQP's generated code); ``<SourceFiles>`` lists those to compile (``ms_unity.c`` includes the
+controller's other files): a tool builds the binary from them with ``sources/`` as its only include folder
+(``fmpy.build.build_platform_binary``).
 """
 
 from __future__ import annotations
@@ -266,7 +267,12 @@ def build_fmu(scenario: Scenario, controller: str, out: Path, ctype: str = "doub
         code.write(Path(tmp) / "generated")
         names = _flatten(Path(tmp) / "generated", src)
         (src / "fmu_wrapper.c").write_bytes(fmu_source("fmu_wrapper.c"))
-        c_files = sorted(n for n in [*names, "fmu_wrapper.c"] if n.endswith(".c"))
+        # what compiles: the controller as one translation unit (ms_unity.c includes the package's other files),
+        # the QP glue, OSQP's generated code and the wrapper
+        c_files = [*code.own_sources, *sorted(Path(n).name for n in code.emitter.extra_sources()), "fmu_wrapper.c"]
+        missing = [n for n in c_files if n not in names and n != "fmu_wrapper.c"]
+        if missing:
+            raise BuildError(f"the FMU's sources lack {', '.join(missing)}")
         md0 = model_description(code, ident, float(scenario.sim.duration_s), "", c_files)
         digest = hashlib.sha256((md0 + code.config).encode() + b"".join(code.files.values())).hexdigest()
         guid = "{" + f"{digest[:8]}-{digest[8:12]}-{digest[12:16]}-{digest[16:20]}-{digest[20:32]}" + "}"

@@ -80,7 +80,7 @@ static void qp_state(const ms_real *lp, ms_real *ls, ms_real *wk, int est_on)
     }
 }
 
-void ms_law_reset(ms_controller *c, const ms_real *lp)
+MS_SHARED void ms_law_reset(ms_controller *c, const ms_real *lp)
 {
     ms_real *ls = c->ls;
     int nz = (int)lp[H_NZ];
@@ -165,8 +165,8 @@ static int sync_rows(const ms_real *lp, ms_real *ls, int o_x, int o_low, int o_u
 }
 
 /* u(k) = u(k-1) + du(k), du(k) the first block of the QP's solution (the unconstrained minimiser where feasible) */
-void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real wm, ms_real we, ms_real t,
-                 ms_real tau, ms_real Td, int mode, int est_on)
+MS_SHARED void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real wm, ms_real we, ms_real t,
+                           ms_real tau, ms_real Td, int mode, int est_on)
 {
     ms_real *ls = c->ls;
     ms_real *wk = c->wk;
@@ -313,7 +313,7 @@ void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real
 }
 
 /* after the output limiter: the actuator model advances with the final command */
-void ms_law_commit(ms_controller *c, const ms_real *lp)
+MS_SHARED void ms_law_commit(ms_controller *c, const ms_real *lp)
 {
     if (lp[H_DESIGN] == 0) return;
     design_advance(lp, c->ls, (int)lp[H_ND], (int)lp[H_D], (int)lp[H_AD], (int)lp[H_BD], (int)lp[H_PHI],
@@ -321,7 +321,7 @@ void ms_law_commit(ms_controller *c, const ms_real *lp)
                    c->cmd[C_ENG] != 0, c->wk, W_LAW);
 }
 
-int ms_law_design_means(ms_controller *c, const ms_real *lp)
+MS_SHARED int ms_law_design_means(ms_controller *c, const ms_real *lp)
 {
     int i, o;
     if (lp[H_DESIGN] == 0) return 0;

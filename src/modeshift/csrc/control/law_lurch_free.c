@@ -14,8 +14,8 @@ static ms_real plan_slip(ms_real e0, ms_real ed0, ms_real e_end, ms_real T, ms_r
     return (2 * u3 - 3 * u2 + 1) * e0 + (u3 - 2 * u2 + u) * T * ed0 + (3 * u2 - 2 * u3) * e_end;
 }
 
-void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real wm_in, ms_real we_in,
-                 ms_real t, ms_real tau_in, ms_real Td, int mode, int est_on)
+MS_SHARED void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real wm_in, ms_real we_in,
+                           ms_real t, ms_real tau_in, ms_real Td, int mode, int est_on)
 {
     ms_real *ls = c->ls;
     ms_real *wk = c->wk;
@@ -61,7 +61,7 @@ void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real
     wk[W_U + 2] = lp[P_JE] * (a_m - ed_des) + lp[P_BE] * we + Tc_hat;  /* (5) engine side */
 }
 
-void ms_law_commit(ms_controller *c, const ms_real *lp)
+MS_SHARED void ms_law_commit(ms_controller *c, const ms_real *lp)
 {
     ms_real *ls = c->ls;
     const ms_real *cmd = c->cmd;
@@ -69,14 +69,14 @@ void ms_law_commit(ms_controller *c, const ms_real *lp)
     k_clutch_commit(lp, ls, cmd[C_TC]);
 }
 
-void ms_law_reset(ms_controller *c, const ms_real *lp)
+MS_SHARED void ms_law_reset(ms_controller *c, const ms_real *lp)
 {
     int i;
     (void)lp;
     for (i = 0; i < MS_N_LS; ++i) c->ls[i] = 0;
 }
 
-int ms_law_design_means(ms_controller *c, const ms_real *lp)
+MS_SHARED int ms_law_design_means(ms_controller *c, const ms_real *lp)
 {
     (void)c;
     (void)lp;

@@ -2,8 +2,8 @@
  * The package's own source, shipped unchanged; its offsets and constants from ms_config.h. */
 #include "ms_internal.h"
 
-void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real wm, ms_real we, ms_real t,
-                 ms_real tau, ms_real Td, int mode, int est_on)
+MS_SHARED void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real wm, ms_real we, ms_real t,
+                           ms_real tau, ms_real Td, int mode, int est_on)
 {
     ms_real *wk = c->wk;
     int i, q;
@@ -26,20 +26,20 @@ void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real
     }
 }
 
-void ms_law_commit(ms_controller *c, const ms_real *lp)
+MS_SHARED void ms_law_commit(ms_controller *c, const ms_real *lp)
 {
     (void)c;
     (void)lp;
 }
 
-int ms_law_design_means(ms_controller *c, const ms_real *lp)
+MS_SHARED int ms_law_design_means(ms_controller *c, const ms_real *lp)
 {
     (void)c;
     (void)lp;
     return 0;
 }
 
-void ms_law_reset(ms_controller *c, const ms_real *lp)
+MS_SHARED void ms_law_reset(ms_controller *c, const ms_real *lp)
 {
     int i;
     (void)lp;

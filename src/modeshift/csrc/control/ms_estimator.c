@@ -28,8 +28,8 @@ static void observer_update(const ms_real *sp, ms_real *ss, ms_real y0, ms_real 
     ss[SS_ZINIT] = 1;
 }
 
-void ms_estimator_pre(const ms_real *sp, ms_real *ss, int has_means, ms_real y0, ms_real y1, ms_real *wk,
-                      ms_real *wm, ms_real *we)
+MS_SHARED void ms_estimator_pre(const ms_real *sp, ms_real *ss, int has_means, ms_real y0, ms_real y1, ms_real *wk,
+                                ms_real *wm, ms_real *we)
 {
     int mode = (int)ss[SS_MODE];
     int i;

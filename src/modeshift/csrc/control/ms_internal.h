@@ -23,6 +23,14 @@
 
 #define MS_NAN ((ms_real)NAN)
 
+/* the linkage of the functions the files share: internal where ms_unity.c compiles them as one translation unit
+ * (the compiler then inlines the law into the sample), external where each file is compiled on its own */
+#ifdef MS_UNITY
+#define MS_SHARED static
+#else
+#define MS_SHARED
+#endif
+
 /* helpers (no libm: a control unit's compiler inlines these) */
 static inline ms_real ms_abs(ms_real x) { return x < 0 ? -x : x; }
 static inline ms_real ms_min(ms_real a, ms_real b) { return b < a ? b : a; }
@@ -31,24 +39,25 @@ static inline int ms_isnan(ms_real x) { return x != x; }
 static inline int ms_isfinite(ms_real x) { return x == x && x - x == 0; }
 
 /* the limiter: ms_limiter.c */
-void ms_magnitude_bounds(const ms_real *sp, ms_real wm, ms_real we, int slipping, ms_real *out, int o_lo, int o_hi);
-void ms_project(const ms_real *sp, ms_real *w, int o_u, int o_prev, int o_lo, int o_hi, int o_out);
-void ms_limit_command(const ms_real *sp, ms_real *ss, ms_real wm, ms_real we, ms_real *cmd, ms_real *wk);
+MS_SHARED void ms_magnitude_bounds(const ms_real *sp, ms_real wm, ms_real we, int slipping, ms_real *out, int o_lo,
+                                   int o_hi);
+MS_SHARED void ms_project(const ms_real *sp, ms_real *w, int o_u, int o_prev, int o_lo, int o_hi, int o_out);
+MS_SHARED void ms_limit_command(const ms_real *sp, ms_real *ss, ms_real wm, ms_real we, ms_real *cmd, ms_real *wk);
 
 /* the estimator: ms_estimator.c */
-void ms_estimator_pre(const ms_real *sp, ms_real *ss, int has_means, ms_real y0, ms_real y1, ms_real *wk,
-                      ms_real *wm, ms_real *we);
+MS_SHARED void ms_estimator_pre(const ms_real *sp, ms_real *ss, int has_means, ms_real y0, ms_real y1, ms_real *wk,
+                                ms_real *wm, ms_real *we);
 
 /* the pipeline: ms_supervisor.c */
-void ms_strategy_reset(ms_controller *c, const ms_real *sp, const ms_real *lp);
-void ms_strategy_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real t, ms_real ym, ms_real ye,
-                      ms_real Td, int request);
+MS_SHARED void ms_strategy_reset(ms_controller *c, const ms_real *sp, const ms_real *lp);
+MS_SHARED void ms_strategy_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real t, ms_real ym,
+                                ms_real ye, ms_real Td, int request);
 
 /* the law: law_<name>.c (the law's constants lp, its memory c->ls, the sample's scratch c->wk) */
-void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real wm, ms_real we, ms_real t,
-                 ms_real tau, ms_real Td, int mode, int est_on);
-void ms_law_reset(ms_controller *c, const ms_real *lp);
-void ms_law_commit(ms_controller *c, const ms_real *lp);
-int ms_law_design_means(ms_controller *c, const ms_real *lp);
+MS_SHARED void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real wm, ms_real we, ms_real t,
+                           ms_real tau, ms_real Td, int mode, int est_on);
+MS_SHARED void ms_law_reset(ms_controller *c, const ms_real *lp);
+MS_SHARED void ms_law_commit(ms_controller *c, const ms_real *lp);
+MS_SHARED int ms_law_design_means(ms_controller *c, const ms_real *lp);
 
 #endif

@@ -30,7 +30,8 @@ static ms_real motor_torque_limit(ms_real T_max, ms_real P_max, ms_real w_m)
 }
 
 /* magnitude bounds of [T_m, T_c, T_e] at the measured speeds into out[o_lo:+3], out[o_hi:+3] */
-void ms_magnitude_bounds(const ms_real *sp, ms_real wm, ms_real we, int slipping, ms_real *out, int o_lo, int o_hi)
+MS_SHARED void ms_magnitude_bounds(const ms_real *sp, ms_real wm, ms_real we, int slipping, ms_real *out, int o_lo,
+                                   int o_hi)
 {
     int i;
     for (i = 0; i < 3; ++i) {
@@ -57,7 +58,7 @@ void ms_magnitude_bounds(const ms_real *sp, ms_real wm, ms_real we, int slipping
 }
 
 /* w[o_u:+3] projected on the rate window around w[o_prev:+3] and the bounds, into w[o_out:+3] */
-void ms_project(const ms_real *sp, ms_real *w, int o_u, int o_prev, int o_lo, int o_hi, int o_out)
+MS_SHARED void ms_project(const ms_real *sp, ms_real *w, int o_u, int o_prev, int o_lo, int o_hi, int o_out)
 {
     int i;
     for (i = 0; i < 3; ++i) {
@@ -75,7 +76,7 @@ void ms_project(const ms_real *sp, ms_real *w, int o_u, int o_prev, int o_lo, in
 }
 
 /* the output limiter on one command; the mode-4 clamp is exempt from the clutch rate bound */
-void ms_limit_command(const ms_real *sp, ms_real *ss, ms_real wm, ms_real we, ms_real *cmd, ms_real *wk)
+MS_SHARED void ms_limit_command(const ms_real *sp, ms_real *ss, ms_real wm, ms_real we, ms_real *cmd, ms_real *wk)
 {
     int mode = (int)cmd[C_MODE];
     int i;

@@ -146,7 +146,7 @@ static void supervise(ms_controller *c, const ms_real *sp, const ms_real *lp, ms
 }
 
 /* ---- pipeline: modeshift.control.pipeline ----------------------------------------------------- */
-void ms_strategy_reset(ms_controller *c, const ms_real *sp, const ms_real *lp)
+MS_SHARED void ms_strategy_reset(ms_controller *c, const ms_real *sp, const ms_real *lp)
 {
     int i;
     ms_real *ss = c->ss;
@@ -168,8 +168,8 @@ void ms_strategy_reset(ms_controller *c, const ms_real *sp, const ms_real *lp)
     ms_law_reset(c, lp);
 }
 
-void ms_strategy_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real t, ms_real ym, ms_real ye,
-                      ms_real Td, int request)
+MS_SHARED void ms_strategy_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real t, ms_real ym,
+                                ms_real ye, ms_real Td, int request)
 {
     int est_on = MS_EST_KIND == EST_KALMAN;
     ms_real wm = ym;
