@@ -293,7 +293,7 @@ int main(void)
     fmi2SetReal(c, &vr, 1, &one);
     fmi2SetReal(c, &vr, 1, &bad);          /* refused (logged) */
     fmi2DoStep(c, 0.0, -1.0, fmi2True);    /* refused (logged) */
-    fmi2DoStep(c, 0.0, 3.0e-3, fmi2True);  /* logged by an FMU that only takes T_s */
+    fmi2DoStep(c, 0.0, 3.0e-3, fmi2True);  /* a fraction of T_s */
     fmi2Terminate(c);
     fmi2FreeInstance(c);
     printf("done\n");
