@@ -293,7 +293,23 @@ int main(void)
     fmi2SetReal(c, &vr, 1, &one);
     fmi2SetReal(c, &vr, 1, &bad);          /* refused (logged) */
     fmi2DoStep(c, 0.0, -1.0, fmi2True);    /* refused (logged) */
-    fmi2DoStep(c, 0.0, 3.0e-3, fmi2True);  /* a fraction of T_s */
+    {
+        /* steps of every kind under the sanitizers: fractions, multiples and remainders of T_s */
+        static const double hs[] = {1.0e-2, 2.5e-3, 9.3e-15, 3.0e-2, 7.0e-3};
+        fmi2ValueReference in[3] = {0, 1, 2};
+        fmi2ValueReference out[3] = {10, 11, 12};
+        fmi2Real u[3], y[3], t = 0.0;
+        int k;
+        for (k = 0; k < 400; ++k) {
+            u[0] = 140.0;
+            u[1] = 60.0 + 0.2 * k;
+            u[2] = 50.0;
+            if (fmi2SetReal(c, in, 3, u) != fmi2OK || fmi2GetReal(c, out, 3, y) != fmi2OK) return 4;
+            if (!(y[0] == y[0] && y[1] == y[1] && y[2] == y[2])) return 5;
+            if (fmi2DoStep(c, t, hs[k % 5], fmi2True) != fmi2OK) return 6;
+            t += hs[k % 5];
+        }
+    }
     fmi2Terminate(c);
     fmi2FreeInstance(c);
     printf("done\n");
@@ -304,7 +320,8 @@ int main(void)
 
 def test_instance_name_is_copied_asan_master(fmus, tmp_path):
     """A C master of our own frees its instanceName right after fmi2Instantiate; built with the FMU's sources
-    under AddressSanitizer, every later logger call must read the FMU's own copy (no heap-use-after-free)."""
+    under AddressSanitizer (and UBSan), every later logger call must read the FMU's own copy (no
+    heap-use-after-free), and 400 steps of every size run clean."""
     if shutil.which("gcc") is None:
         pytest.skip("no gcc")
     sc, b = fmus("paper-2014", "paper-mpc")
@@ -317,7 +334,8 @@ def test_instance_name_is_copied_asan_master(fmus, tmp_path):
     listed = read_model_description(str(b.path)).buildConfigurations[0].sourceFileSets[0].sourceFiles
     sources = [str(src / "sources" / n) for n in listed]
     exe = tmp_path / "master"
-    build = subprocess.run(["gcc", "-std=c99", "-g", "-fsanitize=address", "-fno-omit-frame-pointer",
+    build = subprocess.run(["gcc", "-std=c99", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                            "-fno-omit-frame-pointer",
                             f"-I{src / 'sources'}", f"-I{fmi_headers()}", str(tmp_path / "master.c"), *sources,
                             "-lm", "-o", str(exe)], capture_output=True, text=True)
     assert build.returncode == 0, build.stderr
