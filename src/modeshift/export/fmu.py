@@ -20,13 +20,19 @@ Variables (value references in brackets):
   controller's tunable values (:class:`~.codegen.Tunable`), from [100] (Reals) and [200]
   (Booleans).
 
-Timing: the FMU is a sampled controller of period ``T_s`` (``DefaultExperiment/stepSize``;
-``canHandleVariableCommunicationStepSize = false``: ``fmi2DoStep`` refuses any other step).
-Its outputs depend on its inputs at the same communication point: a host sets the
-measurement at ``t_k``, reads the command (computed on first read; re-computed if the
-inputs are set again at ``t_k``) and applies it over ``[t_k, t_k + T_s]``; ``fmi2DoStep``
-then closes the sample (computing it first if the outputs were not read).  After
-``fmi2DoStep(t_k, T_s)`` the outputs are that command until inputs are set at ``t_{k+1}``.
+Timing: the FMU is a sampled controller of period ``T_s`` (``DefaultExperiment/stepSize``) that takes
+communication steps of any size (``canHandleVariableCommunicationStepSize = true``).  Its samples fire at
+``t_k = t_0 + k T_s``: a step ``[t, t + h)`` runs each sample whose instant it contains -- the one at ``t``
+from the inputs set at ``t`` (computed when the outputs are first read, again if the inputs are set again),
+those strictly inside from the same inputs (held over the step, FMI 2.0's rule) -- and a step that ends between
+two instants runs none there (the outputs hold the last command).  ``currentCommunicationPoint`` must continue
+the previous step; instants within ``1e-6 T_s`` of a communication point count as at it.  Non-finite or
+implausible inputs and steps are refused with ``fmi2Error`` and change nothing (``csrc/fmu/fmu_wrapper.c``).
+
+The FMU's ``sources/`` holds every C file flat (the package's own, ``ms_config.h``, the wrapper and, for the QP
+laws, OSQP's generated code); ``<SourceFiles>`` lists those to compile (``ms_unity.c`` includes the
+controller's other files): a tool builds the binary from them with ``sources/`` as its only include folder
+(``fmpy.build.build_platform_binary``).
 """
 
 from __future__ import annotations
@@ -43,11 +49,12 @@ from xml.sax.saxutils import quoteattr
 
 from ..fileio import make_dir, write_bytes
 from ..scenario import Scenario
-from .cbuild import build_objects, find_compiler, platform_suffix
+from .cbuild import find_compiler, platform_suffix
 from .codegen import CFLAGS, ControllerCode, generate_controller
-from .csafe import c_identifier, c_real, comment_text
+from .csafe import c_identifier, c_real, comment_text, xml_text
+from .csource import fmu_source
 
-__all__ = ["FmuBuild", "build_fmu", "fmi_headers", "fmi_platform", "model_description"]
+__all__ = ["FmuBuild", "BuildError", "build_fmu", "fmi_headers", "fmi_platform", "model_description"]
 
 VR_IN = {"omega_m_rad_s": 0, "omega_e_rad_s": 1, "T_dem_Nm": 2}
 VR_OUT = {"T_m_Nm": 10, "T_c_Nm": 11, "T_e_Nm": 12, "omega_ref_rad_s": 13, "T_m_lock_Nm": 14, "T_c_lock_Nm": 15,
@@ -112,11 +119,12 @@ def _var(name: str, vr: int, causality: str, variability: str, desc: str, typ: s
          initial: str | None = None) -> str:
     ini = f" initial={quoteattr(initial)}" if initial else ""
     return (f'    <ScalarVariable name={quoteattr(name)} valueReference="{vr}" causality={quoteattr(causality)} '
-            f'variability={quoteattr(variability)}{ini} description={quoteattr(comment_text(desc, 200))}>'
+            f'variability={quoteattr(variability)}{ini} description={quoteattr(xml_text(desc))}>'
             f'<{typ}{extra}/></ScalarVariable>\n')
 
 
-def model_description(code: ControllerCode, model_identifier: str, duration_s: float, guid: str = "") -> str:
+def model_description(code: ControllerCode, model_identifier: str, duration_s: float, guid: str = "",
+                      sources: list[str] | None = None) -> str:
     """``modelDescription.xml`` of the controller's FMU (FMI 2.0 co-simulation; module docstring).
 
     Parameters
@@ -129,6 +137,8 @@ def model_description(code: ControllerCode, model_identifier: str, duration_s: f
         Stop time of the default experiment (the scenario's run length), s.
     guid : str
         The GUID (empty: the text without it, from which the GUID is hashed).
+    sources : list of str, optional
+        The C files in ``sources/`` (``<SourceFiles>``).
     """
     from .. import __version__
 
@@ -188,14 +198,17 @@ def model_description(code: ControllerCode, model_identifier: str, duration_s: f
                      'dependent dependent"/>' for i in outputs)
     inits = "\n".join(f'      <Unknown index="{i}"/>' for i in outputs)
     once = "true" if code.single_instance else "false"
-    desc = comment_text(f"{code.controller} torque coordination controller, scenario {code.scenario_name}", 200)
+    desc = xml_text(f"{code.controller} torque coordination controller, scenario {code.scenario_name}")
+    files = "".join(f'\n      <File name={quoteattr(n)}/>' for n in sources or [])
+    source_files = f">\n    <SourceFiles>{files}\n    </SourceFiles>\n  </CoSimulation>" if files else "/>"
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName={quoteattr(model_identifier)} guid={quoteattr(guid)}
   description={quoteattr(desc)} generationTool={quoteattr("modeshift " + comment_text(__version__))}
   variableNamingConvention="structured" numberOfEventIndicators="0">
-  <CoSimulation modelIdentifier={quoteattr(model_identifier)} canHandleVariableCommunicationStepSize="false"
+  <CoSimulation modelIdentifier={quoteattr(model_identifier)} canHandleVariableCommunicationStepSize="true"
     canBeInstantiatedOnlyOncePerProcess="{once}" canNotUseMemoryManagementFunctions="false"
-    canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>
+    canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"\
+{source_files}
   <UnitDefinitions>
     {units}
   </UnitDefinitions>
@@ -213,373 +226,6 @@ stepSize="{c_real(code.sample_time_s, 'double')}"/>
   </ModelStructure>
 </fmiModelDescription>
 """
-
-
-_WRAPPER = r"""/* fmu_wrapper.c - generated by modeshift: FMI 2.0 co-simulation interface of ms_controller. */
-#include <stddef.h>
-#include <string.h>
-#include "fmi2Functions.h"
-#include "ms_controller.h"
-
-#define GUID "@GUID@"
-#define ONE_INSTANCE @ONCE@
-#define N_PREAL @NPR@
-#define N_PBOOL @NPB@
-
-typedef struct {
-    ms_controller c;
-    ms_controller before;   /* the controller before this sample's evaluation (re-evaluation) */
-    ms_params p;
-    ms_input in;
-    ms_output out;
-    int evaluated;          /* this sample's command is computed */
-    int dirty;              /* inputs set since */
-    int initialized;
-    fmi2CallbackFunctions cb;
-    fmi2String name;
-} Instance;
-
-static int instances = 0;
-
-static void logmsg(Instance *s, fmi2Status st, const char *msg)
-{
-    if (s && s->cb.logger) s->cb.logger(s->cb.componentEnvironment, s->name, st, "error", "%s", msg);
-}
-
-static ms_real *preal(ms_params *p, unsigned int i)
-{
-    switch (i) {
-@PREAL_CASES@    default: return NULL;
-    }
-}
-
-static int *pbool(ms_params *p, unsigned int i)
-{
-    switch (i) {
-@PBOOL_CASES@    default: return NULL;
-    }
-}
-
-static void evaluate(Instance *s)
-{
-    if (s->evaluated) {
-        s->c = s->before;  /* inputs set again at this communication point: compute the sample again */
-    } else {
-        s->before = s->c;
-    }
-    ms_step(&s->c, &s->in, &s->out);
-    s->evaluated = 1;
-    s->dirty = 0;
-}
-
-static void refresh(Instance *s)
-{
-    if (s->initialized && s->dirty) evaluate(s);
-}
-
-static fmi2Real zero_nan(ms_real v) { return v == v ? (fmi2Real)v : 0.0; }
-
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-const char *fmi2GetVersion(void) { return fmi2Version; }
-
-fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[])
-{
-    (void)c; (void)on; (void)n; (void)cat;
-    return fmi2OK;
-}
-
-fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String location,
-                              const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean logging)
-{
-    Instance *s;
-    (void)location; (void)visible; (void)logging;
-    if (!functions || !functions->allocateMemory || type != fmi2CoSimulation) return NULL;
-    if (!guid || strcmp(guid, GUID) != 0) {
-        if (functions->logger) functions->logger(functions->componentEnvironment, name, fmi2Error, "error",
-                                                 "wrong GUID");
-        return NULL;
-    }
-    if (ONE_INSTANCE && instances > 0) {
-        if (functions->logger) functions->logger(functions->componentEnvironment, name, fmi2Error, "error",
-                                                 "one instance per process (the QP solver's workspace is static)");
-        return NULL;
-    }
-    s = (Instance *)functions->allocateMemory(1, sizeof(Instance));
-    if (!s) return NULL;
-    memset(s, 0, sizeof(Instance));
-    s->cb = *functions;
-    s->name = name;
-    ms_default_params(&s->p);
-    instances += 1;
-    return s;
-}
-
-void fmi2FreeInstance(fmi2Component c)
-{
-    Instance *s = (Instance *)c;
-    if (!s) return;
-    instances -= 1;
-    s->cb.freeMemory(s);
-}
-
-fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolOn, fmi2Real tol, fmi2Real t0, fmi2Boolean stopOn,
-                               fmi2Real t1)
-{
-    (void)c; (void)tolOn; (void)tol; (void)t0; (void)stopOn; (void)t1;
-    return fmi2OK;
-}
-
-fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }
-
-fmi2Status fmi2ExitInitializationMode(fmi2Component c)
-{
-    Instance *s = (Instance *)c;
-    int rc = ms_init(&s->c, &s->p);
-    if (rc != 0) {
-        logmsg(s, fmi2Error, "a parameter is out of its allowed range (see modelDescription.xml min/max)");
-        return fmi2Error;
-    }
-    s->initialized = 1;
-    s->evaluated = 0;
-    s->dirty = 1;
-    return fmi2OK;
-}
-
-fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
-
-fmi2Status fmi2Reset(fmi2Component c)
-{
-    Instance *s = (Instance *)c;
-    s->initialized = 0;
-    s->evaluated = 0;
-    s->dirty = 0;
-    ms_default_params(&s->p);
-    memset(&s->in, 0, sizeof(s->in));
-    memset(&s->out, 0, sizeof(s->out));
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[])
-{
-    Instance *s = (Instance *)c;
-    size_t i;
-    refresh(s);
-    for (i = 0; i < n; ++i) {
-        ms_real *q;
-        switch (vr[i]) {
-        case 0: v[i] = s->in.omega_m_rad_s; break;
-        case 1: v[i] = s->in.omega_e_rad_s; break;
-        case 2: v[i] = s->in.T_dem_Nm; break;
-        case 10: v[i] = s->out.T_m_Nm; break;
-        case 11: v[i] = s->out.T_c_Nm; break;
-        case 12: v[i] = s->out.T_e_Nm; break;
-        case 13: v[i] = zero_nan(s->out.omega_ref_rad_s); break;
-        case 14: v[i] = s->out.lock_armed ? zero_nan(s->out.T_m_lock_Nm) : 0.0; break;
-        case 15: v[i] = s->out.lock_armed ? zero_nan(s->out.T_c_lock_Nm) : 0.0; break;
-        case 16: v[i] = s->out.lock_armed ? zero_nan(s->out.T_e_lock_Nm) : 0.0; break;
-        default:
-            q = vr[i] >= 100 ? preal(&s->p, vr[i] - 100) : NULL;
-            if (!q) return fmi2Error;
-            v[i] = *q;
-        }
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[])
-{
-    Instance *s = (Instance *)c;
-    size_t i;
-    refresh(s);
-    for (i = 0; i < n; ++i) {
-        if (vr[i] != 20) return fmi2Error;
-        v[i] = s->initialized ? s->out.mode : 1;
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[])
-{
-    Instance *s = (Instance *)c;
-    size_t i;
-    refresh(s);
-    for (i = 0; i < n; ++i) {
-        int *q;
-        switch (vr[i]) {
-        case 30: v[i] = s->in.transition_request ? fmi2True : fmi2False; break;
-        case 31: v[i] = s->out.engine_on ? fmi2True : fmi2False; break;
-        case 32: v[i] = s->out.lock_armed ? fmi2True : fmi2False; break;
-        default:
-            q = vr[i] >= 200 ? pbool(&s->p, vr[i] - 200) : NULL;
-            if (!q) return fmi2Error;
-            v[i] = *q ? fmi2True : fmi2False;
-        }
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[])
-{
-    (void)c; (void)vr; (void)v;
-    return n == 0 ? fmi2OK : fmi2Error;
-}
-
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[])
-{
-    Instance *s = (Instance *)c;
-    size_t i;
-    for (i = 0; i < n; ++i) {
-        ms_real *q;
-        switch (vr[i]) {
-        case 0: s->in.omega_m_rad_s = (ms_real)v[i]; s->dirty = 1; break;
-        case 1: s->in.omega_e_rad_s = (ms_real)v[i]; s->dirty = 1; break;
-        case 2: s->in.T_dem_Nm = (ms_real)v[i]; s->dirty = 1; break;
-        default:
-            q = vr[i] >= 100 ? preal(&s->p, vr[i] - 100) : NULL;
-            if (!q || s->initialized) {
-                logmsg(s, fmi2Error, "not a settable Real (parameters are fixed after initialisation)");
-                return fmi2Error;
-            }
-            *q = (ms_real)v[i];
-        }
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[])
-{
-    (void)c; (void)vr; (void)v;
-    return n == 0 ? fmi2OK : fmi2Error;
-}
-
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[])
-{
-    Instance *s = (Instance *)c;
-    size_t i;
-    for (i = 0; i < n; ++i) {
-        int *q;
-        if (vr[i] == 30) {
-            s->in.transition_request = v[i] ? 1 : 0;
-            s->dirty = 1;
-            continue;
-        }
-        q = vr[i] >= 200 ? pbool(&s->p, vr[i] - 200) : NULL;
-        if (!q || s->initialized) {
-            logmsg(s, fmi2Error, "not a settable Boolean (parameters are fixed after initialisation)");
-            return fmi2Error;
-        }
-        *q = v[i] ? 1 : 0;
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[])
-{
-    (void)c; (void)vr; (void)v;
-    return n == 0 ? fmi2OK : fmi2Error;
-}
-
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *st) { (void)c; (void)st; return fmi2Error; }
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate st) { (void)c; (void)st; return fmi2Error; }
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *st) { (void)c; (void)st; return fmi2Error; }
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate st, size_t *n)
-{
-    (void)c; (void)st; (void)n;
-    return fmi2Error;
-}
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate st, fmi2Byte b[], size_t n)
-{
-    (void)c; (void)st; (void)b; (void)n;
-    return fmi2Error;
-}
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *st)
-{
-    (void)c; (void)b; (void)n; (void)st;
-    return fmi2Error;
-}
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
-                                        const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[])
-{
-    (void)c; (void)u; (void)nu; (void)z; (void)nz; (void)dv; (void)dz;
-    return fmi2Error;
-}
-
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                                       const fmi2Integer order[], const fmi2Real v[])
-{
-    (void)c; (void)vr; (void)n; (void)order; (void)v;
-    return fmi2OK;  /* a sampled controller: input derivatives do not matter */
-}
-
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                                        const fmi2Integer order[], fmi2Real v[])
-{
-    size_t i;
-    (void)c; (void)vr; (void)order;
-    for (i = 0; i < n; ++i) v[i] = 0.0;  /* outputs are held over the sample */
-    return fmi2OK;
-}
-
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior)
-{
-    Instance *s = (Instance *)c;
-    double d = h - (double)MS_SAMPLE_TIME_S;
-    (void)t; (void)noSetPrior;
-    if (!s->initialized) return fmi2Error;
-    if (d < 0) d = -d;
-    if (d > 1e-9 * (double)MS_SAMPLE_TIME_S) {
-        logmsg(s, fmi2Error, "the communication step size must be the controller's sample time T_s");
-        return fmi2Error;
-    }
-    if (!s->evaluated || s->dirty) evaluate(s);  /* the sample's command, if the host did not read it */
-    s->evaluated = 0;
-    s->dirty = 0;
-    return fmi2OK;
-}
-
-fmi2Status fmi2CancelStep(fmi2Component c) { (void)c; return fmi2Error; }
-
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v)
-{
-    (void)c; (void)k;
-    *v = fmi2OK;
-    return fmi2OK;
-}
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v)
-{
-    (void)c; (void)k; (void)v;
-    return fmi2Discard;
-}
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v)
-{
-    (void)c; (void)k; (void)v;
-    return fmi2Discard;
-}
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v)
-{
-    (void)c; (void)k; (void)v;
-    return fmi2Discard;
-}
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v)
-{
-    (void)c; (void)k; (void)v;
-    return fmi2Discard;
-}
-"""
-
-
-def _wrapper(code: ControllerCode, guid: str) -> str:
-    reals = [t for t in code.tunables if not t.boolean]
-    bools = [t for t in code.tunables if t.boolean]
-    rc = "".join(f"    case {i}: return &p->{t.c_name};\n" for i, t in enumerate(reals))
-    bc = "".join(f"    case {i}: return &p->{t.c_name};\n" for i, t in enumerate(bools))
-    if not reals:
-        rc = "    case 0: (void)p; return NULL;\n"
-    if not bools:
-        bc = "    case 0: (void)p; return NULL;\n"
-    return (_WRAPPER.replace("@GUID@", guid).replace("@ONCE@", "1" if code.single_instance else "0")
-            .replace("@NPR@", str(len(reals))).replace("@NPB@", str(len(bools)))
-            .replace("@PREAL_CASES@", rc).replace("@PBOOL_CASES@", bc))
 
 
 def build_fmu(scenario: Scenario, controller: str, out: Path, ctype: str = "double", limiter: bool = False,
@@ -607,41 +253,46 @@ def build_fmu(scenario: Scenario, controller: str, out: Path, ctype: str = "doub
 
     Raises
     ------
-    RuntimeError
-        No C compiler, or compilation failed.
+    BuildError
+        No C compiler, or compilation failed (:attr:`BuildError.summary`: one line).
     """
     cc = cc or find_compiler()
     if cc is None:
-        raise RuntimeError("no C compiler found (set CC, or install cc/gcc): the FMU's binary is built here")
+        raise BuildError("no C compiler found (set CC, or install cc/gcc): the FMU's binary is built here")
     code = generate_controller(scenario, controller, ctype, limiter)
     ident = c_identifier("modeshift_" + controller)
-    md0 = model_description(code, ident, float(scenario.sim.duration_s))
-    digest = hashlib.sha256((md0 + code.source).encode()).hexdigest()
-    guid = "{" + f"{digest[:8]}-{digest[8:12]}-{digest[12:16]}-{digest[16:20]}-{digest[20:32]}" + "}"
-    md = model_description(code, ident, float(scenario.sim.duration_s), guid)
     out = make_dir(Path(out), named_by_user=True)
     with tempfile.TemporaryDirectory(prefix="modeshift-fmu-") as tmp:
-        root = Path(tmp)
+        root = Path(tmp) / "fmu"
         src = root / "sources"
-        code.write(src)
-        (src / "fmu_wrapper.c").write_text(_wrapper(code, guid))
-        objs = build_objects(code, src, cc)
-        wrap_o = src / "fmu_wrapper.o"
-        flags = [*CFLAGS, "-fPIC", f"-I{fmi_headers()}", f"-I{src}"]
-        res = subprocess.run([cc, *flags, "-c", str(src / "fmu_wrapper.c"), "-o", str(wrap_o)], capture_output=True,
-                             text=True)
-        if res.returncode != 0:
-            raise RuntimeError(f"{cc} failed on fmu_wrapper.c:\n{res.stderr}")
+        code.write(Path(tmp) / "generated")
+        names = _flatten(Path(tmp) / "generated", src)
+        (src / "fmu_wrapper.c").write_bytes(fmu_source("fmu_wrapper.c"))
+        # what compiles: the controller as one translation unit (ms_unity.c includes the package's other files),
+        # the QP glue, OSQP's generated code and the wrapper
+        c_files = [*code.own_sources, *sorted(Path(n).name for n in code.emitter.extra_sources()), "fmu_wrapper.c"]
+        missing = [n for n in c_files if n not in names and n != "fmu_wrapper.c"]
+        if missing:
+            raise BuildError(f"the FMU's sources lack {', '.join(missing)}")
+        md0 = model_description(code, ident, float(scenario.sim.duration_s), "", c_files)
+        digest = hashlib.sha256((md0 + code.config).encode() + b"".join(code.files.values())).hexdigest()
+        guid = "{" + f"{digest[:8]}-{digest[8:12]}-{digest[12:16]}-{digest[16:20]}-{digest[20:32]}" + "}"
+        (src / "ms_config.h").write_text(code.config_with([("MS_FMU_GUID", f'"{guid}"')]))
+        ours = {*code.files, "fmu_wrapper.c"}
+        objs = []
+        for name in c_files:
+            flags = [*CFLAGS] if name in ours else ["-std=c99", "-O2", "-w"]  # OSQP's code: third-party flags
+            obj = Path(tmp) / (name[:-2] + ".o")
+            _run([cc, *flags, "-fPIC", f"-I{src}", f"-I{fmi_headers()}", "-c", str(src / name), "-o", str(obj)],
+                 f"{Path(cc).name} failed on {name}")
+            objs.append(obj)
         bindir = root / "binaries" / fmi_platform()
         bindir.mkdir(parents=True)
         lib = bindir / (ident + platform_suffix())
-        cmd = [cc, "-shared", "-o", str(lib), *map(str, objs), str(wrap_o)] + (["-lm"] if code.needs_libm else [])
-        res = subprocess.run(cmd, capture_output=True, text=True)
-        if res.returncode != 0:
-            raise RuntimeError(f"linking {lib.name} failed:\n{res.stderr}")
-        for o in [*objs, wrap_o]:
-            o.unlink()
-        (root / "modelDescription.xml").write_text(md)
+        _run([cc, "-shared", "-o", str(lib), *map(str, objs)] + (["-lm"] if code.needs_libm else []),
+             f"linking {lib.name} failed")
+        (root / "modelDescription.xml").write_text(model_description(code, ident, float(scenario.sim.duration_s),
+                                                                     guid, c_files))
         fmu = out / (ident + ".fmu")
         blob = io.BytesIO()
         with zipfile.ZipFile(blob, "w", zipfile.ZIP_DEFLATED) as zf:
@@ -651,3 +302,36 @@ def build_fmu(scenario: Scenario, controller: str, out: Path, ctype: str = "doub
         write_bytes(fmu, blob.getvalue())  # a new file renamed over the FMU, never written through a link
     return FmuBuild(fmu, ident, code, guid)
 
+
+class BuildError(RuntimeError):
+    """The FMU's binary could not be built: no compiler, or the compiler failed (the message's first line says
+    which file and why; the rest is the compiler's output)."""
+
+    @property
+    def summary(self) -> str:
+        """The message's first line."""
+        return str(self).splitlines()[0] if str(self) else "the FMU's build failed"
+
+
+def _run(cmd: list[str], what: str) -> None:
+    try:
+        res = subprocess.run(cmd, capture_output=True, text=True)
+    except OSError as exc:
+        raise BuildError(f"{what}: {exc.strerror or exc}") from None
+    if res.returncode != 0:
+        first = next((ln.strip() for ln in res.stderr.splitlines() if ln.strip()), "no message")
+        raise BuildError(f"{what} (exit status {res.returncode}): {first}\n{res.stderr}")
+
+
+def _flatten(generated: Path, src: Path) -> list[str]:
+    """The C files of a generated controller folder (OSQP's tree too) copied flat into ``src``; their names."""
+    src.mkdir(parents=True)
+    names: list[str] = []
+    for path in sorted(generated.rglob("*")):
+        if not path.is_file() or path.suffix not in (".c", ".h"):
+            continue
+        if (src / path.name).exists():
+            raise BuildError(f"two C files named {path.name} in the FMU's sources")
+        (src / path.name).write_bytes(path.read_bytes())
+        names.append(path.name)
+    return names
