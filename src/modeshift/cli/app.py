@@ -211,6 +211,10 @@ app.command("params", help="Every scenario value: dotted name, value, unit, allo
     handle_errors(_params_cli.params_command)
 )
 
+from ..studio import command as _studio_cli  # noqa: E402 - typer signatures only; the work is imported lazily
+
+app.command("studio", cls=StrategyHelpCommand, help=_studio_cli.STUDIO_HELP)(handle_errors(_studio_cli.studio_command))
+
 
 def main() -> None:  # pragma: no cover - console entry
     """Console entry point."""

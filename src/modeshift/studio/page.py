@@ -1,0 +1,320 @@
+"""The studio's page: one per browser session, with its own values, runs and Monte Carlo.
+
+The page only wires widgets to the plain functions of :mod:`.session`,
+:mod:`.results`, :mod:`.montecarlo` and :mod:`.takeaway`.  A value the page
+sends is read as a ``--set`` value and validated as the command line does; no
+value is ever used as a path.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import html
+import io
+import time
+from typing import Any
+
+__all__ = ["StudioPage", "make_page"]
+
+_CSS = """
+.ms-error { color: #b00020; font-family: monospace; font-size: 13px; white-space: pre-wrap; }
+.ms-table table { border-collapse: collapse; font-size: 12px; }
+.ms-table td, .ms-table th { border-bottom: 1px solid #ddd; padding: 2px 8px; text-align: right; }
+.ms-table td:first-child, .ms-table th:first-child { text-align: left; font-family: monospace; }
+.ms-runline pre { font-size: 12px; white-space: pre-wrap; word-break: break-all; margin: 0; }
+"""
+
+
+def _table_html(rows: list[list[str]], table_id: str, colours: list[str] | None = None) -> str:
+    head, *body = rows
+    th = "".join(
+        f'<th style="color:{colours[j - 2]}">{html.escape(c)}</th>' if colours and j >= 2 and j - 2 < len(colours)
+        else f"<th>{html.escape(c)}</th>" for j, c in enumerate(head))
+    trs = "".join(
+        f'<tr data-metric="{html.escape(r[0])}">' + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>"
+        for r in body)
+    return f'<table id="{table_id}"><thead><tr>{th}</tr></thead><tbody>{trs}</tbody></table>'
+
+
+class StudioPage:
+    """One browser session's page.
+
+    Parameters
+    ----------
+    setup : Setup
+        The base scenario and the strategies first drawn.
+    """
+
+    def __init__(self, setup: Any):
+        import panel as pn
+
+        from ..control import STRATEGIES
+        from ..export.emitters import generated_strategies
+        from ..scenario import load_scenario
+        from .controls import MAX_STRATEGIES, control_specs, groups_of
+        from .plots import TraceFigures
+        from .takeaway import spread_text
+
+        self.setup = setup
+        self.base = load_scenario(setup.scenario)
+        self.specs = control_specs(setup.scenario)
+        self.controllers = list(setup.controllers)
+        self.scenario = self.base
+        self.overrides: dict[str, Any] = {}
+        self.runs: list[Any] = []
+        self.n_runs = 0
+        self._syncing = False
+        self._mc_running = False
+
+        self.sliders: dict[str, Any] = {}
+        self.texts: dict[str, Any] = {}
+        self.groups = groups_of(self.specs)
+        self.cards: dict[str, Any] = {}
+        self.card_column = pn.Column(sizing_mode="stretch_width")
+        self.strategy_pick = pn.widgets.MultiChoice(
+            name=f"Strategies (up to {MAX_STRATEGIES})", options=list(STRATEGIES), value=list(self.controllers),
+            max_items=MAX_STRATEGIES, sizing_mode="stretch_width", css_classes=["ms-strategies"])
+        self.strategy_pick.param.watch(self._on_strategies, "value")
+        self.error = pn.pane.HTML("", css_classes=["ms-error"], visible=False, sizing_mode="stretch_width")
+        self.info = pn.pane.HTML("", css_classes=["ms-info"], sizing_mode="stretch_width")
+        self.metrics = pn.pane.HTML("", css_classes=["ms-table", "ms-metrics"], sizing_mode="stretch_width")
+        self.table1 = pn.pane.HTML("", css_classes=["ms-table", "ms-table1"], sizing_mode="stretch_width",
+                                   visible=self.base.name == "paper-2014")
+        self.runline = pn.widgets.TextAreaInput(name="Run line (reproduces the view)", value="", height=90,
+                                                disabled=True, sizing_mode="stretch_width",
+                                                css_classes=["ms-runline-text"])
+        self.copy = pn.widgets.Button(name="Copy run line", button_type="primary", css_classes=["ms-copy"])
+        self.copy.js_on_click(args={"src": self.runline}, code="""
+            const text = src.value;
+            window.__ms_copied = text;
+            if (navigator.clipboard) { navigator.clipboard.writeText(text).catch(() => {}); }
+        """)
+        gen = [c for c in STRATEGIES if c in generated_strategies()]
+        self.export_pick = pn.widgets.Select(name="Strategy to hand out", options=gen,
+                                             value=self.controllers[0] if self.controllers[0] in gen else gen[0],
+                                             css_classes=["ms-export-pick"])
+        self.downloads = [
+            pn.widgets.FileDownload(callback=self._scenario_file, filename="studio-scenario.toml",
+                                    label="Save scenario TOML", embed=False, button_type="default",
+                                    css_classes=["ms-dl-scenario"]),
+            pn.widgets.FileDownload(callback=self._sweep_file, filename="studio-sweep.toml",
+                                    label="Sweep file about this point", embed=False, css_classes=["ms-dl-sweep"]),
+            pn.widgets.FileDownload(callback=self._c_file, filename="controller-c.zip", label="Controller as C",
+                                    embed=False, css_classes=["ms-dl-c"]),
+            pn.widgets.FileDownload(callback=self._fmu_file, filename="controller.fmu", label="Controller as FMU",
+                                    embed=False, css_classes=["ms-dl-fmu"]),
+        ]
+        self.export_error = pn.pane.HTML("", css_classes=["ms-error"], visible=False)
+        self.mc_button = pn.widgets.Button(name="Run Monte Carlo (200 draws)", button_type="success",
+                                           css_classes=["ms-mc"])
+        self.mc_button.on_click(self._on_monte_carlo)
+        self.mc_progress = pn.indicators.Progress(value=0, max=200, visible=False, sizing_mode="stretch_width")
+        self.mc_text = pn.pane.HTML(f"<small>Spreads about the current values: {html.escape(spread_text())}. "
+                                    "The first strategy drawn is run.</small>", css_classes=["ms-mc-text"],
+                                    sizing_mode="stretch_width")
+        self.traces = TraceFigures()
+        self.hists: Any = None  # made on the first Monte Carlo
+        self.hist_column = pn.Column(sizing_mode="stretch_width")
+        self._show_groups()
+        self.refresh()
+
+        from .results import table1_rows
+
+        self.table1.object = ("<b>Table 1 of Sun et al. (the paper's figures)</b>"
+                              + _table_html(table1_rows(), "ms-table1"))
+        sidebar = pn.Column(
+            pn.pane.HTML(f"<h3 style='margin:4px 0'>modeshift studio</h3><small>base scenario "
+                         f"<code>{html.escape(setup.scenario)}</code>; each control: slider, or type any value "
+                         "and press Enter (hover the <b>?</b> for unit, range, default, provenance)</small>"),
+            self.strategy_pick, self.card_column, width=430, scroll=True, height=1000)
+        main = pn.Column(
+            self.error, self.info,
+            pn.Row(pn.pane.Bokeh(self.traces.layout(), sizing_mode="stretch_width"),
+                   pn.Column(self.metrics, self.table1, width=430), sizing_mode="stretch_width"),
+            pn.Row(pn.Column(self.runline, self.copy, sizing_mode="stretch_width"),
+                   pn.Column(self.export_pick, pn.Row(*self.downloads[:2]), pn.Row(*self.downloads[2:]),
+                             self.export_error, width=460), sizing_mode="stretch_width"),
+            pn.Column(pn.Row(self.mc_button, self.mc_text, sizing_mode="stretch_width"), self.mc_progress,
+                      self.hist_column, sizing_mode="stretch_width"),
+            sizing_mode="stretch_width")
+        self.view = pn.Row(sidebar, main, sizing_mode="stretch_width", stylesheets=[_CSS])
+
+    # -- values ---------------------------------------------------------------------------------------
+    def _on_slider(self, spec: Any, position: float) -> None:
+        from .controls import format_value, slider_to_value
+
+        if self._syncing:
+            return
+        self.texts[spec.key].value = format_value(slider_to_value(spec, position))
+
+    def _on_strategies(self, event: Any) -> None:
+        self.controllers = list(event.new)
+        self._show_groups()
+        self.refresh()
+
+    def _show_groups(self) -> None:
+        """Show the main values and the gains of the strategies drawn (a group's controls are made on first use)."""
+        for title, owners, specs in self.groups:
+            wanted = not owners or any(c in self.controllers for c in owners)
+            if wanted and title not in self.cards:
+                self.cards[title] = self._card(title, specs)
+                self.card_column.append(self.cards[title])
+            if title in self.cards:
+                self.cards[title].visible = wanted
+
+    def _card(self, title: str, specs: list[Any]) -> Any:
+        import panel as pn
+
+        from .controls import format_value, value_to_slider
+
+        rows = []
+        for s in specs:
+            css = "ms-" + s.key.replace(".", "-")
+            slider = pn.widgets.FloatSlider(
+                name=s.key + (" (log slider)" if s.log else ""), start=s.slider_start, end=s.slider_end, step=s.step,
+                value=value_to_slider(s, s.value), show_value=False,
+                css_classes=[css + "-slider"], sizing_mode="stretch_width", margin=(2, 5))
+            text = pn.widgets.TextInput(name=f"[{s.unit}]" if s.unit not in ("", "-") else "value",
+                                        value=format_value(s.value), width=120, css_classes=[css + "-text"],
+                                        description=s.tooltip, margin=(2, 5))
+            slider.param.watch(lambda ev, spec=s: self._on_slider(spec, ev.new), "value")
+            text.param.watch(lambda ev: self.refresh(), "value")
+            self.sliders[s.key], self.texts[s.key] = slider, text
+            rows.append(pn.Row(slider, text, sizing_mode="stretch_width"))
+        return pn.Card(*rows, title=title, collapsed=False, sizing_mode="stretch_width", margin=(4, 2))
+
+    def refresh(self) -> None:
+        """Read every control, validate as ``modeshift run --set`` does, run and redraw; or show the error."""
+        from ..errors import InputError
+        from .controls import value_to_slider
+        from .results import metrics_table, run_view
+        from .session import check_strategies, error_line, overrides_from_texts, run_lines, scenario_for
+
+        texts = {k: w.value for k, w in self.texts.items()}
+        try:
+            controllers = check_strategies(self.controllers, "strategies")
+            overrides = overrides_from_texts(self.base, texts)
+            scenario = scenario_for(self.setup, overrides)
+        except InputError as exc:
+            self._set_valid(False, error_line(exc))
+            return
+        t0 = time.perf_counter()
+        runs = run_view(scenario, controllers)
+        ms = 1e3 * (time.perf_counter() - t0)
+        self.scenario, self.overrides, self.runs = scenario, overrides, runs
+        self.n_runs += 1
+        self._syncing = True
+        try:
+            for s in self.specs:
+                if s.key in overrides and s.key in self.sliders:
+                    self.sliders[s.key].value = value_to_slider(s, float(scenario.get(s.key)))
+        finally:
+            self._syncing = False
+        self.traces.update(runs)
+        from .plots import COLOURS
+
+        self.metrics.object = "<b>Metrics</b>" + _table_html(metrics_table(runs), "ms-metrics", list(COLOURS))
+        self.runline.value = "\n".join(run_lines(self.setup, scenario, overrides, controllers))
+        self.info.object = (f"<small class='ms-runs' data-runs='{self.n_runs}'>view {self.n_runs}: "
+                            f"{len(runs)} strategies simulated in {ms:.0f} ms; "
+                            f"{len(overrides)} values set</small>")
+        self._set_valid(True, "")
+
+    def _set_valid(self, ok: bool, message: str) -> None:
+        self.error.object = html.escape(message)
+        self.error.visible = not ok
+        for w in (*self.downloads, self.copy, self.mc_button):
+            w.disabled = not ok or (w is self.mc_button and self._mc_running)
+
+    # -- take-away ------------------------------------------------------------------------------------
+    def _guard(self, make: Any) -> Any:
+        from ..errors import InputError
+        from .session import error_line
+
+        try:
+            name, blob = make()
+        except InputError as exc:
+            self.export_error.object = html.escape(error_line(exc))
+            self.export_error.visible = True
+            return None
+        except Exception as exc:  # a build that failed (compiler): say so on the page
+            self.export_error.object = html.escape(f"failed: {type(exc).__name__}: {str(exc).splitlines()[0]}")
+            self.export_error.visible = True
+            return None
+        self.export_error.visible = False
+        return name, io.BytesIO(blob)
+
+    def _download(self, index: int, make: Any) -> Any:
+        out = self._guard(make)
+        if out is None:
+            return io.BytesIO(b"")
+        name, buf = out
+        self.downloads[index].filename = name
+        return buf
+
+    def _scenario_file(self) -> Any:
+        from .takeaway import scenario_toml
+
+        return self._download(0, lambda: ("studio-scenario.toml", scenario_toml(
+            self.setup.scenario, self.scenario, self.overrides).encode()))
+
+    def _sweep_file(self) -> Any:
+        from .takeaway import sweep_document, sweep_toml
+
+        return self._download(1, lambda: ("studio-sweep.toml", sweep_toml(sweep_document(
+            self.setup.scenario, self.scenario, self.overrides, self.controllers[0])).encode()))
+
+    def _c_file(self) -> Any:
+        from .takeaway import controller_c_zip
+
+        return self._download(2, lambda: controller_c_zip(self.scenario, self.export_pick.value))
+
+    def _fmu_file(self) -> Any:
+        from .takeaway import controller_fmu
+
+        return self._download(3, lambda: controller_fmu(self.scenario, self.export_pick.value))
+
+    # -- Monte Carlo ----------------------------------------------------------------------------------
+    async def _on_monte_carlo(self, event: Any) -> None:
+        from .montecarlo import MC_CHUNK, plan_monte_carlo, run_chunk, summarize
+
+        if self._mc_running:
+            return
+        controller = self.controllers[0]
+        plan = plan_monte_carlo(self.setup.scenario, self.scenario, self.overrides, controller)
+        self._mc_running = True
+        self.mc_button.disabled = True
+        self.mc_progress.max, self.mc_progress.value, self.mc_progress.visible = plan.size, 0, True
+        loop = asyncio.get_running_loop()
+        parts = []
+        try:
+            for start in range(0, plan.size, MC_CHUNK):
+                stop = min(start + MC_CHUNK, plan.size)
+                parts.append(await loop.run_in_executor(None, run_chunk, plan, start, stop))
+                self.mc_progress.value = stop
+            summary = summarize(controller, parts)
+            if self.hists is None:
+                import panel as pn
+
+                from .plots import HistogramFigures
+
+                self.hists = HistogramFigures()
+                self.hist_column.append(pn.pane.Bokeh(self.hists.layout(), sizing_mode="stretch_width"))
+            self.hists.update(summary.jerk, summary.W_sl, 0)
+            self.mc_text.object = "<div class='ms-mc-summary'>" + "<br>".join(
+                html.escape(x) for x in summary.lines()) + "</div>"
+        finally:
+            self._mc_running = False
+            self.mc_button.disabled = False
+            self.mc_progress.visible = False
+
+
+def make_page(setup: Any) -> Any:
+    """A fresh page for one browser session (its own values, runs and Monte Carlo).
+
+    Parameters
+    ----------
+    setup : Setup
+        The base scenario and the strategies first drawn.
+    """
+    return StudioPage(setup).view

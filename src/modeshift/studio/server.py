@@ -1,0 +1,188 @@
+"""The studio's server: a local Panel/Bokeh server, one page per browser session, stopped cleanly by a signal.
+
+It binds to 127.0.0.1 unless told otherwise, on a free port unless given one,
+serves no folder, and stops on Ctrl-C (SIGINT) or SIGTERM.
+"""
+
+from __future__ import annotations
+
+import signal
+import socket
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+__all__ = ["free_port", "check_port", "serve", "warm_up", "PagePool", "LOCALHOST"]
+
+LOCALHOST = "127.0.0.1"
+
+
+def free_port(host: str = LOCALHOST) -> int:
+    """A port that is free on ``host`` now (the system picks it).
+
+    Parameters
+    ----------
+    host : str
+        Address to bind.
+    """
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+def check_port(port: Any) -> int:
+    """Validate ``--port``: an integer from 1 to 65535.
+
+    Parameters
+    ----------
+    port : int
+        The port.
+
+    Raises
+    ------
+    InputError
+        Not an integer in range.
+    """
+    from ..errors import InputError
+
+    if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
+        raise InputError(f"--port: got {port!r}; allowed: an integer from 1 to 65535 (or no --port: a free port)",
+                         field="--port")
+    return port
+
+
+def warm_up(setup: Any) -> None:
+    """Run each strategy once, so that the first page finds the compiled code loaded.
+
+    Parameters
+    ----------
+    setup : Setup
+        The base scenario and strategies.
+    """
+    from ..scenario import load_scenario
+    from .results import run_view
+
+    run_view(load_scenario(setup.scenario), setup.controllers)
+
+
+class PagePool:
+    """Pages made ahead of the next browser session, one at a time, in a background thread.
+
+    Making a page (its widgets and figures) takes about a second; a session takes a page
+    made beforehand and the next one is started at once, so that a page loads without
+    waiting for it.  Each page serves exactly one session.
+
+    Parameters
+    ----------
+    make : callable
+        Makes one page.
+    """
+
+    def __init__(self, make: Callable[[], Any]):
+        import threading
+
+        self._make = make
+        self._lock = threading.Lock()
+        self._ready: list[Any] = []
+        self._thread: Any = None
+        self.fill()
+
+    def fill(self) -> None:
+        """Start making the next page unless one is ready or being made."""
+        import threading
+
+        with self._lock:
+            if self._ready or (self._thread is not None and self._thread.is_alive()):
+                return
+            self._thread = threading.Thread(target=self._work, name="studio-page", daemon=True)
+            self._thread.start()
+
+    def _work(self) -> None:
+        page = self._make()
+        with self._lock:
+            self._ready.append(page)
+
+    def take(self) -> Any:
+        """A page for a new session (made now if none is ready), and the next one started."""
+        t = self._thread
+        if t is not None:
+            t.join()
+        with self._lock:
+            page = self._ready.pop() if self._ready else None
+        if page is None:
+            page = self._make()
+        self.fill()
+        return page
+
+
+def serve(setup: Any, host: str = LOCALHOST, port: int | None = None, open_browser: bool = True,
+          echo: Callable[[str], None] = print, on_ready: Callable[[str], None] | None = None) -> None:
+    """Serve the studio until Ctrl-C or SIGTERM.
+
+    Parameters
+    ----------
+    setup : Setup
+        The base scenario and the strategies first drawn.
+    host : str
+        Address to bind (127.0.0.1 by default).
+    port : int, optional
+        Port; a free one if None.
+    open_browser : bool
+        Open the page in the default browser.
+    echo : callable
+        Where the URL and the stop line are printed.
+    on_ready : callable, optional
+        Called with the URL once the server listens.
+    """
+    import panel as pn
+
+    from .page import make_page
+
+    t0 = time.perf_counter()
+    port = free_port(host) if port is None else port
+    shown = f"[{host}]" if ":" in host else host
+    origin = [f"{shown}:{port}"] + ([f"localhost:{port}"] if host == LOCALHOST else [])
+    pool = PagePool(lambda: make_page(setup))
+    server = pn.serve({"/": pool.take}, port=port, address=host, websocket_origin=origin,
+                      show=False, start=False, title="modeshift studio", verbose=False)
+    url = f"http://{shown}:{port}/"
+    loop = server.io_loop
+    stopping = {"done": False}
+
+    def stop(*_: Any) -> None:
+        if stopping["done"]:
+            return
+        stopping["done"] = True
+        loop.add_callback_from_signal(_shutdown)
+
+    def _shutdown() -> None:
+        server.stop()
+        loop.stop()
+
+    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        server.start()
+        warm_up(setup)
+        echo(f"modeshift studio: {url} (ready in {time.perf_counter() - t0:.1f} s; Ctrl-C stops it)")
+        sys.stdout.flush()
+        if on_ready is not None:
+            on_ready(url)
+        if open_browser:
+            loop.add_callback(_open, url)
+        loop.start()
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        if not stopping["done"]:
+            server.stop()
+    echo("modeshift studio: stopped")
+
+
+def _open(url: str) -> None:
+    import webbrowser
+
+    try:
+        webbrowser.open(url)
+    except webbrowser.Error:  # pragma: no cover - no browser on this machine
+        pass
