@@ -320,12 +320,12 @@ CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networki
 
 def _playwright():
     try:
-        from playwright.sync_api import sync_playwright
+        from playwright.sync_api import expect, sync_playwright
     except ImportError:
         pytest.skip("playwright for Python is not installed (pip install playwright; the test extra has it)")
     if CHROMIUM is None:
         pytest.skip("no chromium on this machine (apt-get install chromium)")
-    return sync_playwright
+    return sync_playwright, expect
 
 
 def _metrics(page) -> dict[str, list[str]]:
@@ -348,7 +348,7 @@ def _set_text(page, key: str, text: str) -> None:
 
 
 def test_page_in_headless_chromium(tmp_path):
-    sync_playwright = _playwright()
+    sync_playwright, expect = _playwright()
     shots = Path(os.environ.get("MODESHIFT_STUDIO_SHOTS", tmp_path))
     shots.mkdir(parents=True, exist_ok=True)
     proc, url = _start(["-c", "paper-mpc", "-c", "baseline"])
@@ -403,9 +403,8 @@ def test_page_in_headless_chromium(tmp_path):
 
             # a bad value shows the CLI's error line and runs nothing
             _set_text(page, "controller.r_w2", "-5")
-            err = page.locator(".ms-error").first
-            err.wait_for(state="visible")
-            assert err.inner_text().strip() == _cli_error(["run", "--set", "controller.r_w2=-5"])
+            err = page.locator(".ms-page-error")
+            expect(err).to_have_text(_cli_error(["run", "--set", "controller.r_w2=-5"]), timeout=30000)
             page.wait_for_timeout(300)
             assert _runs(page) == runs_before and _metrics(page) == shown
             page.screenshot(path=str(shots / "studio-error.png"))

@@ -14,15 +14,14 @@ import io
 import time
 from typing import Any
 
+from panel.io.document import unlocked
+
 __all__ = ["StudioPage", "make_page"]
 
-_CSS = """
-.ms-error { color: #b00020; font-family: monospace; font-size: 13px; white-space: pre-wrap; }
-.ms-table table { border-collapse: collapse; font-size: 12px; }
-.ms-table td, .ms-table th { border-bottom: 1px solid #ddd; padding: 2px 8px; text-align: right; }
-.ms-table td:first-child, .ms-table th:first-child { text-align: left; font-family: monospace; }
-.ms-runline pre { font-size: 12px; white-space: pre-wrap; word-break: break-all; margin: 0; }
-"""
+_TABLE_CSS = ("<style>table { border-collapse: collapse; font-size: 12px; } "
+              "td, th { border-bottom: 1px solid #ddd; padding: 2px 8px; text-align: right; } "
+              "td:first-child, th:first-child { text-align: left; font-family: monospace; }</style>")
+_ERROR_STYLE = {"color": "#b00020", "font-family": "monospace", "font-size": "13px", "white-space": "pre-wrap"}
 
 
 def _table_html(rows: list[list[str]], table_id: str, colours: list[str] | None = None) -> str:
@@ -33,7 +32,7 @@ def _table_html(rows: list[list[str]], table_id: str, colours: list[str] | None 
     trs = "".join(
         f'<tr data-metric="{html.escape(r[0])}">' + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>"
         for r in body)
-    return f'<table id="{table_id}"><thead><tr>{th}</tr></thead><tbody>{trs}</tbody></table>'
+    return f'{_TABLE_CSS}<table id="{table_id}"><thead><tr>{th}</tr></thead><tbody>{trs}</tbody></table>'
 
 
 class StudioPage:
@@ -75,7 +74,8 @@ class StudioPage:
             name=f"Strategies (up to {MAX_STRATEGIES})", options=list(STRATEGIES), value=list(self.controllers),
             max_items=MAX_STRATEGIES, sizing_mode="stretch_width", css_classes=["ms-strategies"])
         self.strategy_pick.param.watch(self._on_strategies, "value")
-        self.error = pn.pane.HTML("", css_classes=["ms-error"], visible=False, sizing_mode="stretch_width")
+        self.error = pn.pane.HTML("", css_classes=["ms-error", "ms-page-error"], visible=False,
+                                  sizing_mode="stretch_width", styles=_ERROR_STYLE)
         self.info = pn.pane.HTML("", css_classes=["ms-info"], sizing_mode="stretch_width")
         self.metrics = pn.pane.HTML("", css_classes=["ms-table", "ms-metrics"], sizing_mode="stretch_width")
         self.table1 = pn.pane.HTML("", css_classes=["ms-table", "ms-table1"], sizing_mode="stretch_width",
@@ -104,7 +104,8 @@ class StudioPage:
             pn.widgets.FileDownload(callback=self._fmu_file, filename="controller.fmu", label="Controller as FMU",
                                     embed=False, css_classes=["ms-dl-fmu"]),
         ]
-        self.export_error = pn.pane.HTML("", css_classes=["ms-error"], visible=False)
+        self.export_error = pn.pane.HTML("", css_classes=["ms-error", "ms-export-error"], visible=False,
+                                         styles=_ERROR_STYLE)
         self.mc_button = pn.widgets.Button(name="Run Monte Carlo (200 draws)", button_type="success",
                                            css_classes=["ms-mc"])
         self.mc_button.on_click(self._on_monte_carlo)
@@ -137,7 +138,7 @@ class StudioPage:
             pn.Column(pn.Row(self.mc_button, self.mc_text, sizing_mode="stretch_width"), self.mc_progress,
                       self.hist_column, sizing_mode="stretch_width"),
             sizing_mode="stretch_width")
-        self.view = pn.Row(sidebar, main, sizing_mode="stretch_width", stylesheets=[_CSS])
+        self.view = pn.Row(sidebar, main, sizing_mode="stretch_width")
 
     # -- values ---------------------------------------------------------------------------------------
     def _on_slider(self, spec: Any, position: float) -> None:
@@ -210,7 +211,8 @@ class StudioPage:
                     self.sliders[s.key].value = value_to_slider(s, float(scenario.get(s.key)))
         finally:
             self._syncing = False
-        self.traces.update(runs)
+        with unlocked():  # the figures' sources are Bokeh models, changed directly: send the changes
+            self.traces.update(runs)
         from .plots import COLOURS
 
         self.metrics.object = "<b>Metrics</b>" + _table_html(metrics_table(runs), "ms-metrics", list(COLOURS))
@@ -300,7 +302,8 @@ class StudioPage:
 
                 self.hists = HistogramFigures()
                 self.hist_column.append(pn.pane.Bokeh(self.hists.layout(), sizing_mode="stretch_width"))
-            self.hists.update(summary.jerk, summary.W_sl, 0)
+            with unlocked():
+                self.hists.update(summary.jerk, summary.W_sl, 0)
             self.mc_text.object = "<div class='ms-mc-summary'>" + "<br>".join(
                 html.escape(x) for x in summary.lines()) + "</div>"
         finally:
