@@ -218,8 +218,8 @@ class StudioPage:
         self.metrics.object = "<b>Metrics</b>" + _table_html(metrics_table(runs), "ms-metrics", list(COLOURS))
         self.runline.value = "\n".join(run_lines(self.setup, scenario, overrides, controllers))
         self.info.object = (f"<small class='ms-runs' data-runs='{self.n_runs}'>view {self.n_runs}: "
-                            f"{len(runs)} strategies simulated in {ms:.0f} ms; "
-                            f"{len(overrides)} values set</small>")
+                            f"{len(runs)} strategies simulated in {ms:.0f} ms, page updated in "
+                            f"{1e3 * (time.perf_counter() - t0) - ms:.0f} ms; {len(overrides)} values set</small>")
         self._set_valid(True, "")
 
     def _set_valid(self, ok: bool, message: str) -> None:

@@ -70,19 +70,23 @@ class PagePool:
     """Pages made ahead of the next browser session, one at a time, in a background thread.
 
     Making a page (its widgets and figures) takes about a second; a session takes a page
-    made beforehand and the next one is started at once, so that a page loads without
-    waiting for it.  Each page serves exactly one session.
+    made beforehand, so that a page loads without waiting for it.  The next one is made
+    ``refill_s`` later, not at once: making it holds the interpreter, and the session just
+    opened should not wait for it while it is being used.  Each page serves exactly one session.
 
     Parameters
     ----------
     make : callable
         Makes one page.
+    refill_s : float
+        Delay before the next page is made after one was taken.
     """
 
-    def __init__(self, make: Callable[[], Any]):
+    def __init__(self, make: Callable[[], Any], refill_s: float = 20.0):
         import threading
 
         self._make = make
+        self._refill_s = refill_s
         self._lock = threading.Lock()
         self._ready: list[Any] = []
         self._thread: Any = None
@@ -112,7 +116,11 @@ class PagePool:
             page = self._ready.pop() if self._ready else None
         if page is None:
             page = self._make()
-        self.fill()
+        import threading
+
+        timer = threading.Timer(self._refill_s, self.fill)
+        timer.daemon = True
+        timer.start()
         return page
 
 
