@@ -251,6 +251,20 @@ def test_controller_as_fmu_is_an_fmu():
 # ---------------------------------------------------------------------------------------------- command
 
 
+def test_each_page_has_its_own_values():
+    from modeshift.studio.page import StudioPage
+
+    one, two = StudioPage(PAPER), StudioPage(PAPER)
+    one.texts["controller.r_w2"].value = "10"  # what a session's text box does
+    assert one.overrides == {"controller.r_w2": 10} and one.n_runs == 2
+    assert "controller.r_w2=10.0" in one.runline.value
+    assert two.overrides == {} and two.n_runs == 1 and "--set" not in two.runline.value
+    assert two.traces.sources[0].data["T_c"] is not one.traces.sources[0].data["T_c"]
+    one.texts["vehicle.mass_kg"].value = "-3"
+    assert one.error.visible and one.error.object.startswith("error: vehicle.mass_kg: got -3")
+    assert one.n_runs == 2 and not two.error.visible  # nothing run, and only on that page
+
+
 def test_command_refuses_bad_options_in_one_line():
     four = ["-c", "smc", "-c", "mrc", "-c", "baseline", "-c", "two-mpc"]
     for args, field in ((["--port", "0"], "--port"), (["--port", "70000"], "--port"),
@@ -351,7 +365,13 @@ def test_page_in_headless_chromium(tmp_path):
     sync_playwright, expect = _playwright()
     shots = Path(os.environ.get("MODESHIFT_STUDIO_SHOTS", tmp_path))
     shots.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
     proc, url = _start(["-c", "paper-mpc", "-c", "baseline"])
+
+    def phase(what: str) -> None:  # printed: where the test's time goes (pytest -s)
+        print(f"{time.monotonic() - t0:6.1f} s  {what}")
+
+    phase("server started")
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
@@ -360,6 +380,7 @@ def test_page_in_headless_chromium(tmp_path):
             page.set_default_timeout(45000)
             page.goto(url)
             page.wait_for_selector("#ms-metrics")
+            phase("page loaded")
             first = _runs(page)
 
             # a slider moved by the keyboard re-runs the view with the value it stands for
@@ -372,6 +393,7 @@ def test_page_in_headless_chromium(tmp_path):
             while box.input_value() != expect_text and time.monotonic() < deadline:
                 page.wait_for_timeout(50)
             assert box.input_value() == expect_text
+            phase("slider moved")
 
             # r_w2 = 10: the table shows what `modeshift run --set controller.r_w2=10 --format json` gives
             _set_text(page, "controller.r_w2", "10")
@@ -385,6 +407,7 @@ def test_page_in_headless_chromium(tmp_path):
                 assert shown["status"][j] == doc["status"]
                 for key, _ in METRIC_ROWS:
                     assert shown[key][j] == fmt_value(doc[key]), (c, key)
+            phase("r_w2 = 10 checked against the command line")
             page.screenshot(path=str(shots / "studio-page.png"), full_page=True)
             runs_before = _runs(page)
             assert runs_before > first
@@ -401,6 +424,7 @@ def test_page_in_headless_chromium(tmp_path):
                 for key, _ in METRIC_ROWS:
                     assert shown[key][j] == fmt_value(doc[key]), (line, key)
 
+            phase("run line checked")
             # a bad value shows the CLI's error line and runs nothing
             _set_text(page, "controller.r_w2", "-5")
             err = page.locator(".ms-page-error")
@@ -411,6 +435,16 @@ def test_page_in_headless_chromium(tmp_path):
             _set_text(page, "controller.r_w2", "10")
             err.wait_for(state="hidden")
 
+            phase("bad value checked")
+            # the saved scenario file extends the base and gives the view
+            with page.expect_download() as dl:
+                page.locator(".ms-dl-scenario button").click()
+            saved = tmp_path / "saved.toml"
+            dl.value.save_as(saved)
+            assert tomllib.loads(saved.read_text())["extends"] == "paper-2014"
+            assert load_scenario(saved).to_flat() == load_scenario("paper-2014", {"controller.r_w2": 10.0}).to_flat()
+
+            phase("scenario file checked")
             # Monte Carlo: histograms and the share under each limit
             page.locator(".ms-mc button").click()
             summary = page.locator(".ms-mc-summary")
@@ -420,13 +454,8 @@ def test_page_in_headless_chromium(tmp_path):
             page.wait_for_timeout(500)
             page.locator(".ms-mc").scroll_into_view_if_needed()
             page.screenshot(path=str(shots / "studio-montecarlo.png"), full_page=True)
+            phase("Monte Carlo checked")
 
-            # each browser session has its own values
-            other = ctx.new_page()
-            other.goto(url)
-            other.wait_for_selector("#ms-metrics")
-            assert other.locator(".ms-controller-r_w2-text input").input_value() == "4"
-            assert "--set" not in other.locator(".ms-runline-text textarea").input_value()
             browser.close()
     finally:
         proc.send_signal(signal.SIGTERM)

@@ -11,4 +11,4 @@ See ``docs/studio.md``.
 
 from __future__ import annotations
 
-__all__ = ["controls", "session", "results", "montecarlo", "takeaway"]
+__all__: list[str] = []  # the modules are imported by name (the command line imports only .command)

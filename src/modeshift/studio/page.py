@@ -71,7 +71,7 @@ class StudioPage:
         self.cards: dict[str, Any] = {}
         self.card_column = pn.Column(sizing_mode="stretch_width")
         self.strategy_pick = pn.widgets.MultiChoice(
-            name=f"Strategies (up to {MAX_STRATEGIES})", options=list(STRATEGIES), value=list(self.controllers),
+            label=f"Strategies (up to {MAX_STRATEGIES})", options=list(STRATEGIES), value=list(self.controllers),
             max_items=MAX_STRATEGIES, sizing_mode="stretch_width", css_classes=["ms-strategies"])
         self.strategy_pick.param.watch(self._on_strategies, "value")
         self.error = pn.pane.HTML("", css_classes=["ms-error", "ms-page-error"], visible=False,
@@ -80,17 +80,17 @@ class StudioPage:
         self.metrics = pn.pane.HTML("", css_classes=["ms-table", "ms-metrics"], sizing_mode="stretch_width")
         self.table1 = pn.pane.HTML("", css_classes=["ms-table", "ms-table1"], sizing_mode="stretch_width",
                                    visible=self.base.name == "paper-2014")
-        self.runline = pn.widgets.TextAreaInput(name="Run line (reproduces the view)", value="", height=90,
+        self.runline = pn.widgets.TextAreaInput(label="Run line (reproduces the view)", value="", height=90,
                                                 disabled=True, sizing_mode="stretch_width",
                                                 css_classes=["ms-runline-text"])
-        self.copy = pn.widgets.Button(name="Copy run line", button_type="primary", css_classes=["ms-copy"])
+        self.copy = pn.widgets.Button(label="Copy run line", button_type="primary", css_classes=["ms-copy"])
         self.copy.js_on_click(args={"src": self.runline}, code="""
             const text = src.value;
             window.__ms_copied = text;
             if (navigator.clipboard) { navigator.clipboard.writeText(text).catch(() => {}); }
         """)
         gen = [c for c in STRATEGIES if c in generated_strategies()]
-        self.export_pick = pn.widgets.Select(name="Strategy to hand out", options=gen,
+        self.export_pick = pn.widgets.Select(label="Strategy to hand out", options=gen,
                                              value=self.controllers[0] if self.controllers[0] in gen else gen[0],
                                              css_classes=["ms-export-pick"])
         self.downloads = [
@@ -106,7 +106,7 @@ class StudioPage:
         ]
         self.export_error = pn.pane.HTML("", css_classes=["ms-error", "ms-export-error"], visible=False,
                                          styles=_ERROR_STYLE)
-        self.mc_button = pn.widgets.Button(name="Run Monte Carlo (200 draws)", button_type="success",
+        self.mc_button = pn.widgets.Button(label="Run Monte Carlo (200 draws)", button_type="success",
                                            css_classes=["ms-mc"])
         self.mc_button.on_click(self._on_monte_carlo)
         self.mc_progress = pn.indicators.Progress(value=0, max=200, visible=False, sizing_mode="stretch_width")
@@ -172,10 +172,10 @@ class StudioPage:
         for s in specs:
             css = "ms-" + s.key.replace(".", "-")
             slider = pn.widgets.FloatSlider(
-                name=s.key + (" (log slider)" if s.log else ""), start=s.slider_start, end=s.slider_end, step=s.step,
+                label=s.key + (" (log slider)" if s.log else ""), start=s.slider_start, end=s.slider_end, step=s.step,
                 value=value_to_slider(s, s.value), show_value=False,
                 css_classes=[css + "-slider"], sizing_mode="stretch_width", margin=(2, 5))
-            text = pn.widgets.TextInput(name=f"[{s.unit}]" if s.unit not in ("", "-") else "value",
+            text = pn.widgets.TextInput(label=f"[{s.unit}]" if s.unit not in ("", "-") else "value",
                                         value=format_value(s.value), width=120, css_classes=[css + "-text"],
                                         description=s.tooltip, margin=(2, 5))
             slider.param.watch(lambda ev, spec=s: self._on_slider(spec, ev.new), "value")
