@@ -24,6 +24,24 @@ _TABLE_CSS = ("<style>table { border-collapse: collapse; font-size: 12px; } "
 _ERROR_STYLE = {"color": "#b00020", "font-family": "monospace", "font-size": "13px", "white-space": "pre-wrap"}
 
 
+def _widgets() -> tuple[type, type]:
+    """The slider and text box of a control, answering at once (Panel waits 50 ms for more changes by default).
+
+    A slider's move is one value; waiting for more only adds to the time until the plot is redrawn.
+    """
+    import panel as pn
+
+    global _WIDGETS
+    if _WIDGETS is None:
+        slider = type("StudioSlider", (pn.widgets.FloatSlider,), {"_debounce": 0})
+        text = type("StudioText", (pn.widgets.TextInput,), {"_debounce": 0})
+        _WIDGETS = (slider, text)
+    return _WIDGETS
+
+
+_WIDGETS: tuple[type, type] | None = None
+
+
 def _table_html(rows: list[list[str]], table_id: str, colours: list[str] | None = None) -> str:
     head, *body = rows
     th = "".join(
@@ -169,20 +187,23 @@ class StudioPage:
         from .controls import format_value, value_to_slider
 
         rows = []
+        slider_type, text_type = _widgets()
         for s in specs:
             css = "ms-" + s.key.replace(".", "-")
-            slider = pn.widgets.FloatSlider(
+            slider = slider_type(
                 label=s.key + (" (log slider)" if s.log else ""), start=s.slider_start, end=s.slider_end, step=s.step,
                 value=value_to_slider(s, s.value), show_value=False,
                 css_classes=[css + "-slider"], sizing_mode="stretch_width", margin=(2, 5))
-            text = pn.widgets.TextInput(label=f"[{s.unit}]" if s.unit not in ("", "-") else "value",
+            text = text_type(label=f"[{s.unit}]" if s.unit not in ("", "-") else "value",
                                         value=format_value(s.value), width=120, css_classes=[css + "-text"],
                                         description=s.tooltip, margin=(2, 5))
             slider.param.watch(lambda ev, spec=s: self._on_slider(spec, ev.new), "value")
             text.param.watch(lambda ev: self.refresh(), "value")
             self.sliders[s.key], self.texts[s.key] = slider, text
             rows.append(pn.Row(slider, text, sizing_mode="stretch_width"))
-        return pn.Card(*rows, title=title, collapsed=False, sizing_mode="stretch_width", margin=(4, 2))
+        head = pn.pane.HTML(f"<b>{html.escape(title)}</b>", margin=(4, 5, 0, 5))
+        return pn.Column(head, *rows, sizing_mode="stretch_width", margin=(4, 2),
+                         styles={"border": "1px solid #ddd", "border-radius": "4px"})
 
     def refresh(self) -> None:
         """Read every control, validate as ``modeshift run --set`` does, run and redraw; or show the error."""
