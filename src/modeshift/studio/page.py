@@ -101,7 +101,7 @@ class StudioPage:
         self.runline = pn.widgets.TextAreaInput(label="Run line (reproduces the view)", value="", height=90,
                                                 disabled=True, sizing_mode="stretch_width",
                                                 css_classes=["ms-runline-text"])
-        self.copy = pn.widgets.Button(label="Copy run line", button_type="primary", css_classes=["ms-copy"])
+        self.copy = pn.widgets.Button(label="Copy run line", color="primary", css_classes=["ms-copy"])
         self.copy.js_on_click(args={"src": self.runline}, code="""
             const text = src.value;
             window.__ms_copied = text;
@@ -113,7 +113,7 @@ class StudioPage:
                                              css_classes=["ms-export-pick"])
         self.downloads = [
             pn.widgets.FileDownload(callback=self._scenario_file, filename="studio-scenario.toml",
-                                    label="Save scenario TOML", embed=False, button_type="default",
+                                    label="Save scenario TOML", embed=False,
                                     css_classes=["ms-dl-scenario"]),
             pn.widgets.FileDownload(callback=self._sweep_file, filename="studio-sweep.toml",
                                     label="Sweep file about this point", embed=False, css_classes=["ms-dl-sweep"]),
@@ -124,7 +124,7 @@ class StudioPage:
         ]
         self.export_error = pn.pane.HTML("", css_classes=["ms-error", "ms-export-error"], visible=False,
                                          styles=_ERROR_STYLE)
-        self.mc_button = pn.widgets.Button(label="Run Monte Carlo (200 draws)", button_type="success",
+        self.mc_button = pn.widgets.Button(label="Run Monte Carlo (200 draws)", color="success",
                                            css_classes=["ms-mc"])
         self.mc_button.on_click(self._on_monte_carlo)
         self.mc_progress = pn.indicators.Progress(value=0, max=200, visible=False, sizing_mode="stretch_width")
