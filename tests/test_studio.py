@@ -260,9 +260,13 @@ def test_each_page_has_its_own_values():
     assert "controller.r_w2=10.0" in one.runline.value
     assert two.overrides == {} and two.n_runs == 1 and "--set" not in two.runline.value
     assert two.traces.sources[0].data["T_c"] is not one.traces.sources[0].data["T_c"]
+    assert one.sliders["controller.r_w2"].value == 1.0  # the typed value moved its (log) slider
+    one.texts["controller.r_w2"].value = "4"  # back to the base value: no override, the slider back too
+    assert one.overrides == {} and one.sliders["controller.r_w2"].value == two.sliders["controller.r_w2"].value
+    one.texts["controller.r_w2"].value = "10"
     one.texts["vehicle.mass_kg"].value = "-3"
     assert one.error.visible and one.error.object.startswith("error: vehicle.mass_kg: got -3")
-    assert one.n_runs == 2 and not two.error.visible  # nothing run, and only on that page
+    assert one.n_runs == 4 and not two.error.visible  # nothing run, and only on that page
 
 
 def test_command_refuses_bad_options_in_one_line():

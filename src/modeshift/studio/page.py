@@ -227,8 +227,8 @@ class StudioPage:
         self.n_runs += 1
         self._syncing = True
         try:
-            for s in self.specs:
-                if s.key in overrides and s.key in self.sliders:
+            for s in self.specs:  # a typed value moves its slider (an unchanged position sends nothing)
+                if s.key in self.sliders:
                     self.sliders[s.key].value = value_to_slider(s, float(scenario.get(s.key)))
         finally:
             self._syncing = False
@@ -238,7 +238,8 @@ class StudioPage:
 
         self.metrics.object = "<b>Metrics</b>" + _table_html(metrics_table(runs), "ms-metrics", list(COLOURS))
         self.runline.value = "\n".join(run_lines(self.setup, scenario, overrides, controllers))
-        self.info.object = (f"<small class='ms-runs' data-runs='{self.n_runs}'>view {self.n_runs}: "
+        key = ", ".join(f"<b style='color:{COLOURS[i]}'>{html.escape(c)}</b>" for i, c in enumerate(controllers))
+        self.info.object = (f"<small class='ms-runs' data-runs='{self.n_runs}'>{key} &middot; view {self.n_runs}: "
                             f"{len(runs)} strategies simulated in {ms:.0f} ms, page updated in "
                             f"{1e3 * (time.perf_counter() - t0) - ms:.0f} ms; {len(overrides)} values set</small>")
         self._set_valid(True, "")

@@ -69,7 +69,7 @@ class TraceFigures:
             for sign in (1, -1):
                 self.figures["jerk"].add_layout(Span(location=sign * lim, dimension="width", line_color=colour,
                                                      line_dash="dashed", line_width=1.5))
-        modes = self._figure("Mode bands: 1 electric, 2 engine start, 3 slip, 4 hybrid", "", height=130)
+        modes = self._figure("Modes: 1 EV, 2 start, 3 slip, 4 hybrid", "", height=130)
         modes.yaxis.visible = False
         modes.add_tools(HoverTool(tooltips=[("strategy", "@strategy"), ("mode", "@mode"),
                                             ("from", "@left{0.000} s"), ("to", "@right{0.000} s")]))

@@ -162,7 +162,7 @@ def serve(setup: Any, host: str = LOCALHOST, port: int | None = None, open_brows
         if stopping["done"]:
             return
         stopping["done"] = True
-        loop.add_callback_from_signal(_shutdown)
+        loop.asyncio_loop.call_soon_threadsafe(_shutdown)  # safe from a signal handler (the loop's self-pipe)
 
     def _shutdown() -> None:
         server.stop()
