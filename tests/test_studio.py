@@ -269,6 +269,27 @@ def test_each_page_has_its_own_values():
     assert one.n_runs == 4 and not two.error.visible  # nothing run, and only on that page
 
 
+def test_monte_carlo_leaves_the_event_loop_free():
+    import asyncio
+
+    from modeshift.studio.page import StudioPage
+
+    page = StudioPage(Setup("paper-2014", ("constrained-mpc",)))
+    seen: list[float] = []
+
+    async def main() -> None:
+        mc = asyncio.create_task(page._on_monte_carlo(None))
+        while not mc.done():  # another callback of the page's loop, e.g. a slider's
+            seen.append(page.mc_progress.value)
+            await asyncio.sleep(0)
+        await mc
+
+    asyncio.run(main())
+    assert any(0 < v < 200 for v in seen), seen  # the loop ran between the chunks, not only after them all
+    assert page.hists is not None and len(page.hists.sources["jerk"].data["count"]) == 30
+    assert "constrained-mpc: 200 draws" in page.mc_text.object and not page.mc_button.disabled
+
+
 def test_command_refuses_bad_options_in_one_line():
     four = ["-c", "smc", "-c", "mrc", "-c", "baseline", "-c", "two-mpc"]
     for args, field in ((["--port", "0"], "--port"), (["--port", "70000"], "--port"),
