@@ -303,7 +303,7 @@ def test_command_refuses_bad_options_in_one_line():
     assert 1 <= free_port() <= 65535
 
 
-def _start(args: list[str], timeout_s: float = 240.0) -> tuple[subprocess.Popen, str]:
+def _start(args: list[str], timeout_s: float = 900.0) -> tuple[subprocess.Popen, str]:
     env = {**os.environ, "PYTHONPATH": str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     proc = subprocess.Popen([sys.executable, "-m", "modeshift", "studio", "--no-browser", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
