@@ -94,9 +94,10 @@ class StudioPage:
         self.strategy_pick.param.watch(self._on_strategies, "value")
         self.error = pn.pane.HTML("", css_classes=["ms-error", "ms-page-error"], visible=False,
                                   sizing_mode="stretch_width", styles=_ERROR_STYLE)
-        self.info = pn.pane.HTML("", css_classes=["ms-info"], sizing_mode="stretch_width")
-        self.metrics = pn.pane.HTML("", css_classes=["ms-table", "ms-metrics"], sizing_mode="stretch_width")
-        self.table1 = pn.pane.HTML("", css_classes=["ms-table", "ms-table1"], sizing_mode="stretch_width",
+        # fixed sizes: a new view changes their text, not the page's layout (no re-layout on every move)
+        self.info = pn.pane.HTML("", css_classes=["ms-info"], height=22, width=900)
+        self.metrics = pn.pane.HTML("", css_classes=["ms-table", "ms-metrics"], width=420, height=310)
+        self.table1 = pn.pane.HTML("", css_classes=["ms-table", "ms-table1"], width=420, height=220,
                                    visible=self.base.name == "paper-2014")
         self.runline = pn.widgets.TextAreaInput(label="Run line (reproduces the view)", value="", height=90,
                                                 disabled=True, sizing_mode="stretch_width",
@@ -212,6 +213,7 @@ class StudioPage:
         from .results import metrics_table, run_view
         from .session import check_strategies, error_line, overrides_from_texts, run_lines, scenario_for
 
+        t_start_epoch = time.time()
         texts = {k: w.value for k, w in self.texts.items()}
         try:
             controllers = check_strategies(self.controllers, "strategies")
@@ -239,7 +241,8 @@ class StudioPage:
         self.metrics.object = "<b>Metrics</b>" + _table_html(metrics_table(runs), "ms-metrics", list(COLOURS))
         self.runline.value = "\n".join(run_lines(self.setup, scenario, overrides, controllers))
         key = ", ".join(f"<b style='color:{COLOURS[i]}'>{html.escape(c)}</b>" for i, c in enumerate(controllers))
-        self.info.object = (f"<small class='ms-runs' data-runs='{self.n_runs}'>{key} &middot; view {self.n_runs}: "
+        self.info.object = (f"<small class='ms-runs' data-runs='{self.n_runs}' data-start='{1e3 * t_start_epoch:.1f}' "
+                            f"data-done='{1e3 * time.time():.1f}'>{key} &middot; view {self.n_runs}: "
                             f"{len(runs)} strategies simulated in {ms:.0f} ms, page updated in "
                             f"{1e3 * (time.perf_counter() - t0) - ms:.0f} ms; {len(overrides)} values set</small>")
         self._set_valid(True, "")

@@ -60,6 +60,7 @@ class TraceFigures:
         self.x_range = DataRange1d(name="ms-time-range")
         self.figures: dict[str, Any] = {}
         self.renderers: list[list[tuple[Any, str]]] = [[] for _ in range(slots)]
+        self._bands: list[dict[str, Any] | None] = [None] * slots
         for key, (title, unit, _) in _SIGNALS.items():
             fig = self._figure(title, unit)
             fig.add_tools(HoverTool(tooltips=[("", "$name"), ("t", "@t_s{0.000} s"),
@@ -129,16 +130,22 @@ class TraceFigures:
                 seg = mode_segments(t, cols["mode"], Ts)
                 n = len(seg["mode"])
                 top = float(len(runs) - i)
-                self.mode_sources[i].data = {
+                bands = {
                     **seg, "bottom": [top - 0.9] * n, "top": [top - 0.1] * n,
                     "colour": [MODE_COLOURS.get(int(m), "#eeeeee") for m in seg["mode"]],
                     "mode": [MODE_NAMES.get(int(m), str(m)) for m in seg["mode"]], "strategy": [run.controller] * n}
-                for r, label in self.renderers[i]:
-                    r.name = f"{run.controller} {label}"
-                    r.visible = True
-            else:
+                if bands != self._bands[i]:
+                    self.mode_sources[i].data = bands
+                    self._bands[i] = bands
+                for r, label in self.renderers[i]:  # set only what changed: every change is sent to the page
+                    if r.name != f"{run.controller} {label}":
+                        r.name = f"{run.controller} {label}"
+                    if not r.visible:
+                        r.visible = True
+            elif self.renderers[i] and self.renderers[i][0][0].visible:
                 self.sources[i].data = _empty()
                 self.mode_sources[i].data = {k: [] for k in self.mode_sources[i].data}
+                self._bands[i] = None
                 for r, _ in self.renderers[i]:
                     r.visible = False
 
