@@ -49,29 +49,30 @@ def render_leaderboard(doc: dict[str, Any], console: Any) -> None:
     console : rich.console.Console
         Where to print.
     """
-    from rich.table import Table
+    from .tables import Col, print_fitted
 
     rows = doc["leaderboard"]
-    t = Table(title=f"Leaderboard, {doc['suite']} ({doc['cases']} cases; gains: {doc['tuned']})")
-    for c, right in (("entry", False), ("lock-up", True), ("not ok", False), ("jerk med", True),
-                     ("jerk worst", True), ("<10", True), ("<17.64", True), ("W_sl med J", True),
-                     ("W_sl worst J", True), ("hole med N·m·s", True), ("VDV med", True), ("lock med s", True),
-                     ("viol. b/r/s/e", True), ("stalls", True), ("QP fb", True)):
-        t.add_column(c, justify="right" if right else "left",
-                     no_wrap=c in ("entry", "lock-up", "not ok", "viol. b/r/s/e"))
+    cols = [Col("entry", numeric=False), Col("lock-up"), Col("not ok", numeric=False), Col("jerk med m/s^3"),
+            Col("jerk worst m/s^3"), Col("<10"), Col("<17.64"), Col("W_sl med J"), Col("W_sl worst J"),
+            Col("hole med N·m·s"), Col("VDV med m/s^1.75"), Col("lock med s"), Col("viol. b/r/s/e"),
+            Col("stalls"), Col("QP fb")]
+    cells = []
     for r in rows:
         not_ok = ", ".join(f"{k} {v}" for k, v in r["not_ok"].items()) or "-"
-        t.add_row(r["name"], f"{r['ok']}/{r['cases']}", not_ok, _fmt(r["jerk_median_m_s3"]),
-                  _fmt(r["jerk_worst_m_s3"]), _pct(r["share_jerk_under_10"]), _pct(r["share_jerk_under_17_64"]),
-                  _fmt(r["wsl_median_J"], 3), _fmt(r["wsl_worst_J"], 3), _fmt(r["torque_hole_median_Nms"]),
-                  _fmt(r["vdv_median_m_s175"], 3), _fmt(r["lock_time_median_s"], 3),
-                  f"{r['bound_violations']}/{r['rate_violations']}/{r['clutch_against_slip']}/"
-                  f"{r['envelope_violations']}", str(r["stalls"]),
-                  "-" if r["qp_fallbacks"] is None else str(r["qp_fallbacks"]))
-    console.print(t)
-    console.print("Medians and worst cases over the ok cases; the shares under 10 and 17.64 m/s^3 over all cases; "
-                  "a case not ok is counted under 'not ok', never as a number. viol.: command samples outside the "
-                  "bounds / over the rate bounds / against the slip / outside the vehicle's rated envelope.",
+        cells.append([r["name"], f"{r['ok']}/{r['cases']}", not_ok, _fmt(r["jerk_median_m_s3"]),
+                      _fmt(r["jerk_worst_m_s3"]), _pct(r["share_jerk_under_10"]), _pct(r["share_jerk_under_17_64"]),
+                      _fmt(r["wsl_median_J"], 3), _fmt(r["wsl_worst_J"], 3), _fmt(r["torque_hole_median_Nms"]),
+                      _fmt(r["vdv_median_m_s175"], 3), _fmt(r["lock_time_median_s"], 3),
+                      f"{r['bound_violations']}/{r['rate_violations']}/{r['clutch_against_slip']}/"
+                      f"{r['envelope_violations']}", str(r["stalls"]),
+                      "-" if r["qp_fallbacks"] is None else str(r["qp_fallbacks"])])
+    print_fitted(console, f"Leaderboard, {doc['suite']} ({doc['cases']} cases; gains: {doc['tuned']})", cols,
+                 cells)
+    console.print("Medians and worst cases over the ok cases; <10, <17.64: the shares of all cases with |jerk| under "
+                  "10 and 17.64 m/s^3; a case not ok is counted under 'not ok', never as a number. W_sl: clutch "
+                  "friction work; hole: torque hole; VDV: vibration dose value; lock: lock-up time; viol. b/r/s/e: "
+                  "command samples outside the bounds / over the rate bounds / against the slip / outside the "
+                  "vehicle's rated envelope; QP fb: QP solver fallbacks.",
                   highlight=False, markup=False)
     console.print("Worst cases (largest |jerk|, largest W_sl), each reproduced by its command:", highlight=False,
                   markup=False)

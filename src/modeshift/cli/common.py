@@ -26,9 +26,13 @@ __all__ = ["make_console", "console", "err_console", "SCENARIO_OPT", "SET_OPT", 
 
 
 def make_console() -> Console:
-    """Console for tables: the terminal's width, or 160 columns when output goes to a file or a pipe."""
+    """Console for tables: the terminal's width (or ``COLUMNS`` where set), else 160 columns for a file or a pipe."""
+    import os
+
     probe = Console()
-    return probe if probe.is_terminal else Console(width=160)
+    if probe.is_terminal or os.environ.get("COLUMNS", "").strip().isdigit():
+        return probe
+    return Console(width=160)
 
 
 console = make_console()

@@ -324,9 +324,8 @@ def sweep_report(out: str | Path, *, metrics: list[str] | None = None, top: int 
         ``comfort`` (jerk metric -> :func:`comfort_counts`) and ``figures``
         (paths written).
     """
-    from rich.console import Console
-    from rich.table import Table
-
+    from ..cli.common import make_console
+    from ..cli.tables import Col, print_fitted
     from ..sweep.runner import read_rows
 
     out = Path(out)
@@ -334,7 +333,7 @@ def sweep_report(out: str | Path, *, metrics: list[str] | None = None, top: int 
     if manifest is None:
         raise ScenarioError(f"sweep-report: {out} holds no sweep ({store.MANIFEST} not found); allowed: a directory "
                             "written by modeshift sweep")
-    con = console or (Console() if Console().is_terminal else Console(width=150))
+    con = console or make_console()
     metrics = list(metrics or DEFAULT_METRICS)
     for m in metrics:
         if m not in METRIC_KEYS:
@@ -364,16 +363,11 @@ def sweep_report(out: str | Path, *, metrics: list[str] | None = None, top: int 
             markup=False, highlight=False)
 
     qrows = quantile_table(df)
-    t = Table(title="metrics over the sweep (defined values)")
-    t.add_column("metric")
-    t.add_column("unit")
-    t.add_column("n", justify="right")
-    for p in QUANTILES:
-        t.add_column({0.0: "min", 1.0: "max"}.get(p, f"p{round(100 * p)}"), justify="right")
-    for r in qrows:
-        t.add_row(r["metric"], UNITS[r["metric"]], str(r["n"]),
-                  *(_fmt(r[f"q{round(100 * p):02d}"]) for p in QUANTILES))
-    con.print(t)
+    cols = [Col("metric", numeric=False), Col("unit", numeric=False), Col("n"),
+            *(Col({0.0: "min", 1.0: "max"}.get(p, f"p{round(100 * p)}")) for p in QUANTILES)]
+    print_fitted(con, "metrics over the sweep (defined values)", cols,
+                 [[r["metric"], UNITS[r["metric"]], str(r["n"]), *(_fmt(r[f"q{round(100 * p):02d}"])
+                                                                   for p in QUANTILES)] for r in qrows])
 
     worst: dict[str, list[dict[str, Any]]] = {}
     for m in metrics:
