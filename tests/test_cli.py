@@ -195,7 +195,9 @@ def test_gains_json_names_rows_columns_and_units():
         assert g["units"][name]
     assert g["rows"]["Kx"] == ["dT_m_Nm", "dT_c_Nm", "dT_e_Nm"]
     assert g["columns"]["Kx"] == ["domega_m_rad_s", "domega_e_rad_s", "omega_m_rad_s", "omega_e_rad_s"]
-    assert g["columns"]["Kr"] == ["omega_ref_rad_s", "omega_ref_rad_s"]
+    assert g["columns"]["Kr"] == ["omega_m_ref_rad_s", "omega_e_ref_rad_s"]  # the set-points of eq. (27)-(30)
+    for name in ("Kx", "Kr"):
+        assert len(set(g["columns"][name])) == len(g["columns"][name]), name
     assert g["units"]["Kx"] == g["units"]["Kr"] == "N m/(rad/s)"
     assert g["rows"]["F"][-1] == "omega_e_rad_s(k+5)" and g["columns"]["Phi"][-1] == "dT_e_Nm(k+1)"
 
@@ -206,7 +208,7 @@ def test_gains_table_labels_rows_columns_law_and_units():
     out = r.stdout
     assert "Δu(k) = −Kx x(k) + Kr r(k)" in out and "N m per rad/s" in out
     for label in ("ΔT_m [N m]", "ΔT_c [N m]", "ΔT_e [N m]", "Δω_m [rad/s]", "Δω_e [rad/s]", "ω_m [rad/s]",
-                  "ω_e [rad/s]", "ω_ref [rad/s]"):
+                  "ω_e [rad/s]", "set-point of ω_m [rad/s]", "set-point of ω_e [rad/s]"):
         assert label in out, label
 
 

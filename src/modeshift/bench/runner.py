@@ -304,6 +304,9 @@ class BenchResult:
     tuned_source : str
         The tuned file (shipped version or path).
     wall_time_s : float
+        The whole run, the warm-up included.
+    warm_up_s : float
+        Compiling (or loading) the closed loops before the entries were timed (:func:`warm_up`).
     meta : dict
         Anything else about the run (command line, versions).
     """
@@ -314,6 +317,7 @@ class BenchResult:
     tuned_source: str
     wall_time_s: float
     meta: dict[str, Any] = field(default_factory=dict)
+    warm_up_s: float = 0.0
 
     def leaderboard(self) -> list[dict[str, Any]]:
         """One row per entry (:func:`summarize`), in the tuned file's order."""
@@ -338,13 +342,15 @@ class BenchResult:
             "families": [f.name for f in self.families],
             "cases": len(self.suite.cases(self.families)),
             "wall_time_s": self.wall_time_s,
+            "warm_up_s": self.warm_up_s,
             **self.meta,
             "leaderboard": self.leaderboard(),
         }
 
 
 def run_bench(suite: Suite, entries: Sequence[TunedEntry], *, families: Sequence[Family] | None = None,
-              tuned_source: str = "", progress: Callable[[EntryRun], None] | None = None) -> BenchResult:
+              tuned_source: str = "", progress: Callable[[EntryRun], None] | None = None,
+              warm: bool = True) -> BenchResult:
     """Run every entry on the suite's cases.
 
     Parameters
@@ -359,14 +365,55 @@ def run_bench(suite: Suite, entries: Sequence[TunedEntry], *, families: Sequence
         Where the entries came from (named by the results).
     progress : callable, optional
         Called with each entry's run when it is done.
+    warm : bool
+        Compile the closed loops first (:func:`warm_up`), so that no entry's time holds the compiling;
+        its time is ``warm_up_s`` of the result.
     """
     t0 = time.perf_counter()
     fams = tuple(suite.families if families is None else families)
     cases = suite.cases(fams)
+    warm_up_s = warm_up(entries, cases) if warm else 0.0
     runs = []
     for e in entries:
         r = run_entry(e, cases)
         runs.append(r)
         if progress is not None:
             progress(r)
-    return BenchResult(suite, fams, runs, tuned_source, time.perf_counter() - t0)
+    return BenchResult(suite, fams, runs, tuned_source, time.perf_counter() - t0, warm_up_s=warm_up_s)
+
+
+def warm_up(entries: Sequence[TunedEntry], cases: Sequence[Case]) -> float:
+    """Compile (or load from the cache) the closed loop of every strategy before any entry is timed.
+
+    A first run of an installation compiles the closed loop, about a minute or two; without this
+    the first entry's time would hold it all.  Each distinct strategy runs the first case once,
+    metrics only; the results are discarded.
+
+    Parameters
+    ----------
+    entries : sequence of TunedEntry
+        The entries to be run.
+    cases : sequence of Case
+        The suite's cases (the first one is run).
+
+    Returns
+    -------
+    float
+        Seconds the warm-up took.
+    """
+    from ..simulate import simulate_metrics
+
+    t0 = time.perf_counter()
+    if not cases:
+        return 0.0
+    seen: set[str] = set()
+    for e in entries:
+        if e.strategy in seen:
+            continue
+        seen.add(e.strategy)
+        try:
+            sc = load_scenario(cases[0].scenario, {**e.values, **cases[0].overrides})
+        except ScenarioError:
+            continue  # the entry's own run reports it
+        simulate_metrics(ScenarioBatch.from_scenarios([sc]), e.strategy)
+    return time.perf_counter() - t0

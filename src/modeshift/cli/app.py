@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import typer
 from rich.table import Table
+from typer.core import TyperCommand
 
 from ..metrics import METRIC_KEYS
 from .common import (
@@ -21,6 +22,7 @@ from .common import (
     FORMAT_OPT,
     SCENARIO_OPT,
     SET_OPT,
+    HelpCommand,
     StrategyHelpCommand,
     UsageError,
     check_controller,
@@ -30,12 +32,14 @@ from .common import (
     err_console,
     fmt_value,
     handle_errors,
+    plain_help_group,
     root_options,
     scenario_from_options,
 )
 
 app = typer.Typer(
-    add_completion=False, no_args_is_help=True, help="Torque coordination of the EV -> hybrid mode transition."
+    add_completion=False, no_args_is_help=True, help="Torque coordination of the EV -> hybrid mode transition.",
+    cls=plain_help_group(),
 )
 app.callback()(root_options)  # --version
 
@@ -74,12 +78,15 @@ def run(
     if fmt == "json":
         typer.echo(dump_json(doc))
     else:
+        from ..metrics.labels import format_metric, metric_label
+
         t = Table(title=f"{controller} on {sc.name}: {res.status}")
         t.add_column("metric")
+        t.add_column("key (JSON, --format json)")
         t.add_column("value", justify="right")
-        t.add_row("status", res.status)
+        t.add_row("status", "status", res.status)
         for k in (*METRIC_KEYS, *EXTENDED_KEYS):
-            t.add_row(k, fmt_value(doc[k]))
+            t.add_row(metric_label(k), k, format_metric(k, doc[k]))
         console.print(t)
         if res.status != "ok":
             console.print(f"status {res.status}: {status_meaning(res.status)}")
@@ -210,6 +217,10 @@ from . import params as _params_cli  # noqa: E402 - typer signatures only
 app.command("params", help="Every scenario value: dotted name, value, unit, allowed range and provenance.")(
     handle_errors(_params_cli.params_command)
 )
+
+for _info in app.registered_commands:  # every command's help: placeholders filled, flags without a value type
+    if _info.cls is None or _info.cls is TyperCommand:
+        _info.cls = HelpCommand
 
 
 def main() -> None:  # pragma: no cover - console entry

@@ -156,6 +156,9 @@ def bench_command(
             err_console.print(f"{run.entry.name}: {len(run.cases)} cases in {run.wall_time_s:.2f} s",
                               highlight=False, markup=False)
 
+    if fmt == "table":
+        err_console.print("compiling the closed loops (the first run of an installation: a minute or two; later "
+                          "runs load them) ...", highlight=False, markup=False)
     result = run_bench(s, entries, families=fams, tuned_source=source, progress=progress)
     result.meta["command"] = command
     doc = result.to_dict()
@@ -163,8 +166,9 @@ def bench_command(
         typer.echo(dump_json(doc))
     else:
         render_leaderboard(doc, con)
-        con.print(f"{len(entries)} entries x {doc['cases']} cases of {s.version} in {result.wall_time_s:.1f} s",
-                  highlight=False)
+        con.print(f"{len(entries)} entries x {doc['cases']} cases of {s.version} in {result.wall_time_s:.1f} s, of "
+                  f"which {result.warm_up_s:.1f} s compiling or loading the compiled closed loops before any entry "
+                  "was timed", highlight=False)
     if out is not None:
         from ..report.bench import write_bench_outputs
 

@@ -21,7 +21,8 @@ from ..jsonio import dump_json
 from ..scenario import load_scenario, parse_set
 
 __all__ = ["make_console", "console", "err_console", "SCENARIO_OPT", "SET_OPT", "FORMAT_OPT", "CONTROLLER_OPT",
-           "StrategyHelpCommand", "STRATEGIES_PLACEHOLDER", "controller_option", "root_options", "UsageError",
+           "StrategyHelpCommand", "HelpCommand", "plain_help_group", "STRATEGIES_PLACEHOLDER",
+           "SCENARIOS_PLACEHOLDER", "controller_option", "root_options", "UsageError",
            "handle_errors", "check_format", "check_controller", "scenario_from_options", "fmt_value", "dump_json"]
 
 
@@ -40,7 +41,7 @@ err_console = Console(stderr=True, soft_wrap=True)
 
 SCENARIO_OPT = typer.Option(
     "paper-2014", "--scenario", "-s",
-    help="Shipped scenario name (paper-2014, realistic, realistic-compliant) or the path of a TOML file.")
+    help="Shipped scenario name (" + "{scenarios}" + ") or the path of a TOML file.")
 SET_OPT = typer.Option(
     None, "--set",
     help="Override a value: section.key=value (repeatable). `modeshift params` lists every name with its unit, "
@@ -51,16 +52,37 @@ FORMAT_OPT = typer.Option("table", "--format", "-f", help="table or json.")
 STRATEGIES_PLACEHOLDER = "{strategies}"
 """Written in an option's help, replaced by the registered strategies when the help is shown."""
 
+SCENARIOS_PLACEHOLDER = "{scenarios}"
+"""Written in an option's help, replaced by the shipped scenarios when the help is shown."""
 
-class StrategyHelpCommand(TyperCommand):
-    """A command whose option help may name ``{strategies}``: the registered strategies, filled in for ``--help``.
 
-    The registry is imported only when the help is shown, so that building the
-    command line stays cheap.
+def _fill_help(params: list[Any]) -> None:
+    """Fill the placeholders of the options' help and show flags without a value type."""
+    from ..control import STRATEGIES
+    from ..scenario import list_scenarios
+
+    fills = {STRATEGIES_PLACEHOLDER: ", ".join(STRATEGIES), SCENARIOS_PLACEHOLDER: ", ".join(list_scenarios())}
+    for p in params:
+        text = getattr(p, "help", None)
+        if text:
+            for key, value in fills.items():
+                text = text.replace(key, value)
+            p.help = text
+        if getattr(p, "is_flag", False) and p.metavar is None:
+            p.metavar = ""  # a flag takes no value: no "<bool>"
+
+
+class HelpCommand(TyperCommand):
+    """A command whose help names what ships and shows flags and arguments as they are typed.
+
+    Option help may name ``{strategies}`` (the registered strategies) and ``{scenarios}`` (the
+    shipped scenarios), filled in when the help is shown (the registry is imported only then, so
+    that building the command line stays cheap); a flag shows no value type, and the usage line
+    names an argument in capitals (``SPEC``), required ones without brackets.
     """
 
     def format_help(self, ctx: Any, formatter: Any) -> None:
-        """Fill in the strategies, then format the help as usual.
+        """Fill in the placeholders, then format the help as usual.
 
         Parameters
         ----------
@@ -69,14 +91,42 @@ class StrategyHelpCommand(TyperCommand):
         formatter : HelpFormatter
             Where the help is written.
         """
-        from ..control import STRATEGIES
-
-        names = ", ".join(STRATEGIES)
-        for p in self.params:
-            text = getattr(p, "help", None)
-            if text and STRATEGIES_PLACEHOLDER in text:
-                p.help = text.replace(STRATEGIES_PLACEHOLDER, names)
+        _fill_help(self.get_params(ctx))
         super().format_help(ctx, formatter)
+
+    def collect_usage_pieces(self, ctx: Any) -> list[str]:
+        """The usage line: ``[OPTIONS]``, then each argument as ``NAME`` (``[NAME]`` when optional).
+
+        Parameters
+        ----------
+        ctx : Context
+            The command's context.
+        """
+        pieces = [self.options_metavar] if self.options_metavar else []
+        for p in self.get_params(ctx):
+            if getattr(p, "param_type_name", "") == "argument":
+                name = (p.metavar or p.name or "arg").upper()
+                name = name if p.required else f"[{name}]"
+                pieces.append(name + ("..." if p.nargs != 1 else ""))
+            else:
+                pieces.extend(p.get_usage_pieces(ctx))
+        return pieces
+
+
+StrategyHelpCommand = HelpCommand
+"""The same class under the name the commands that list strategies were registered with."""
+
+
+def plain_help_group() -> type:
+    """The root group's class: its ``--help`` and ``--version`` show no value type either."""
+    from typer.core import TyperGroup
+
+    class HelpGroup(TyperGroup):
+        def format_help(self, ctx: Any, formatter: Any) -> None:
+            _fill_help(self.get_params(ctx))
+            super().format_help(ctx, formatter)
+
+    return HelpGroup
 
 
 def controller_option(default: Any, help: str) -> Any:

@@ -2,7 +2,8 @@
 
 The law, eq. (30) applied with a receding horizon, is ``Δu(k) = −Kx x(k) + Kr r(k)`` with
 ``Δu = [ΔT_m, ΔT_c, ΔT_e]`` (N m), ``x = [Δω_m, Δω_e, ω_m, ω_e]`` (rad/s) and
-``r = [ω_ref, ω_ref]`` (rad/s, the reference model's speed as the set-point of ω_m and of ω_e),
+``r = [ω_ref, ω_ref]`` (rad/s, the reference model's speed (27) as the set-point of ω_m and, second, of
+ω_e; the columns of ``Kr`` are named ``omega_m_ref_rad_s`` and ``omega_e_ref_rad_s`` after them),
 so ``Kx`` and ``Kr`` are in N m per rad/s.  The design model behind them is
 ``x(k+1) = A x(k) + B Δu(k)``, its predictions ``Y = F x(k) + Φ ΔU`` over ``N_p`` samples with
 ``N_c`` increments.
@@ -23,7 +24,7 @@ LAW = "Δu(k) = −Kx x(k) + Kr r(k)"
 
 _DU = ["dT_m_Nm", "dT_c_Nm", "dT_e_Nm"]
 _X = ["domega_m_rad_s", "domega_e_rad_s", "omega_m_rad_s", "omega_e_rad_s"]
-_R = ["omega_ref_rad_s", "omega_ref_rad_s"]
+_R = ["omega_m_ref_rad_s", "omega_e_ref_rad_s"]
 _Y = ["omega_m_rad_s", "omega_e_rad_s"]
 
 _PRETTY = {
@@ -34,7 +35,8 @@ _PRETTY = {
     "domega_e_rad_s": "Δω_e [rad/s]",
     "omega_m_rad_s": "ω_m [rad/s]",
     "omega_e_rad_s": "ω_e [rad/s]",
-    "omega_ref_rad_s": "ω_ref [rad/s]",
+    "omega_m_ref_rad_s": "r_1 = ω_ref, set-point of ω_m [rad/s]",
+    "omega_e_ref_rad_s": "r_2 = ω_ref, set-point of ω_e [rad/s]",
 }
 
 
@@ -97,7 +99,8 @@ def render_gains(g: dict[str, list[list[float]]], console: Console) -> None:
         console.print(t)
     console.print(
         "x(k) = [Δω_m, Δω_e, ω_m, ω_e]: speed increments over the last sample and speeds of motor and engine; "
-        "r(k) = [ω_ref, ω_ref]: the reference model's speed, the set-point of both ω_m and ω_e (eq. (26)); "
+        "r(k) = [r_1, r_2] = [ω_ref, ω_ref]: the reference model's speed (eq. (27)) as the set-point of ω_m (r_1) "
+        "and of ω_e (r_2), one Kr column each; "
         "Δu(k) = [ΔT_m, ΔT_c, ΔT_e]: the torque increments applied at sample k. "
         "--format json adds A, B, F and Phi of the design model.",
         highlight=False,

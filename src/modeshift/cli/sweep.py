@@ -19,11 +19,109 @@ died) are lines starting with ``notice:``.  ``sweep-report`` prints its
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
-__all__ = ["sweep_command", "sweep_report_command"]
+__all__ = ["sweep_command", "sweep_report_command", "SweepClock", "format_rate", "sweep_progress"]
+
+
+def format_rate(rows: int, seconds: float) -> str:
+    """The sweep's speed as the bar and the summary print it: rows run per second of wall time.
+
+    Parameters
+    ----------
+    rows : int
+        Rows (transitions or cycle runs) run by this call, not those finished before a resume.
+    seconds : float
+        Wall time since the sweep started running (compiling, starting workers and writing included).
+
+    Examples
+    --------
+    >>> format_rate(12000, 2.0), format_rate(0, 0.0)
+    ('6,000/s', '--/s')
+    """
+    if seconds <= 0 or rows <= 0:
+        return "--/s"
+    return f"{rows / seconds:,.0f}/s"
+
+
+class SweepClock:
+    """When the sweep started running and how many rows were done before it (a resume), for :func:`format_rate`.
+
+    Parameters
+    ----------
+    get_time : callable, optional
+        The clock (default :func:`time.perf_counter`, the one :func:`modeshift.sweep.run_sweep` times with).
+    """
+
+    def __init__(self, get_time: Any = None) -> None:
+        import time
+
+        self.get_time = get_time or time.perf_counter
+        self.t0: float | None = None
+        self.done_before = 0
+
+    def start(self, done_before: int) -> None:
+        """Start the clock.
+
+        Parameters
+        ----------
+        done_before : int
+            Rows already finished (resume).
+        """
+        self.t0 = self.get_time()
+        self.done_before = done_before
+
+    def rate(self, completed: float) -> str:
+        """The rate at ``completed`` rows finished in all.
+
+        Parameters
+        ----------
+        completed : float
+            Rows finished, those before the resume included.
+        """
+        if self.t0 is None:
+            return "--/s"
+        return format_rate(int(completed) - self.done_before, self.get_time() - self.t0)
+
+
+def sweep_progress(console: Any, rows: str, clock: SweepClock, *, disable: bool = False) -> Any:
+    """The sweep's progress bar; its rate is :meth:`SweepClock.rate`, the summary's measure.
+
+    rich's own speed column averages over the last 30 s only, so it disagrees with the summary
+    (compiling and starting workers left out); this one is rows per second of wall time since
+    the sweep started, as the summary line gives it.
+
+    Parameters
+    ----------
+    console : rich.console.Console
+        Where the bar is drawn.
+    rows : str
+        What a row is ("transitions", "udds cycle runs").
+    clock : SweepClock
+        The sweep's clock.
+    disable : bool
+        No bar.
+    """
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        ProgressColumn,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+    from rich.text import Text
+
+    class RateColumn(ProgressColumn):
+        def render(self, task: Any) -> Text:
+            return Text(clock.rate(task.completed))
+
+    return Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TextColumn(rows, markup=False),
+                    RateColumn(), TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(), console=console,
+                    disable=disable, transient=False, get_time=clock.get_time)
 
 
 def sweep_command(
@@ -39,7 +137,7 @@ def sweep_command(
                                               "100000, and at most 10000 chunks).")] = None,
     workers: Annotated[int, typer.Option(
         "--workers", help="Without --scheduler: 1 runs in this process; N > 1 starts a Dask LocalCluster of N "
-        "worker processes on this machine (at most the number of cores, and at least 2 allowed).")] = 1,
+        "worker processes on this machine. Allowed: 1 to the number of cores (2 on a one-core machine).")] = 1,
     max_rows: Annotated[int, typer.Option(
         "--max-rows", help="Most transitions the sweep may have (up to 1000000000).")] = 5_000_000,
     connect_timeout: Annotated[float, typer.Option(
@@ -76,16 +174,6 @@ def sweep_command(
     import os
 
     from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        ProgressColumn,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-    from rich.text import Text
 
     from ..errors import InputError
     from ..sweep.runner import (
@@ -117,15 +205,9 @@ def sweep_command(
     def notice(line: str) -> None:
         err.print(f"notice: {line}", markup=False, highlight=False)
 
-    class RateColumn(ProgressColumn):
-        def render(self, task: object) -> Text:
-            speed = getattr(task, "speed", None)
-            return Text("--/s" if not speed else f"{speed:,.0f}/s")
-
     rows = "transitions" if sp.cycle is None else f"{sp.cycle} cycle runs"
-    bar = Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TextColumn(rows), RateColumn(),
-                   TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(), console=err,
-                   disable=no_progress, transient=False)
+    clock = SweepClock()
+    bar = sweep_progress(err, rows, clock, disable=no_progress)
     task = bar.add_task("sweep", total=sp.size)
 
     started = []
@@ -133,6 +215,7 @@ def sweep_command(
     def progress(done: int, total: int) -> None:
         if not started:  # the first call comes once --out is locked and checked: a refusal stays one line
             started.append(True)
+            clock.start(done)
             err.print(f"sweep: {sp.size} {rows} of {sp.controller} on {sp.scenario}, varied "
                       f"{', '.join(sp.varied)}; running {where}" + (f"; {done} done before" if done else ""),
                       markup=False, highlight=False)
@@ -164,11 +247,10 @@ def sweep_command(
         if cluster is not None:
             cluster.close()
     counts = ", ".join(f"{k} {v}" for k, v in sorted(summary.status_counts.items()))
-    rate = summary.ran_rows / summary.seconds if summary.seconds > 0 else float("nan")
     again = f"; {len(summary.rejected)} failed verification and ran again" if summary.rejected else ""
     err.print(f"ran {summary.ran_rows} {rows} in {summary.ran_chunks} chunks in {summary.seconds:.2f} s "
-              f"({rate:,.0f}/s){again}; {summary.done_chunks}/{summary.n_chunks} chunks in {out_dir} "
-              f"(run status: {counts})", markup=False, highlight=False)
+              f"({format_rate(summary.ran_rows, summary.seconds)} of wall time){again}; {summary.done_chunks}/"
+              f"{summary.n_chunks} chunks in {out_dir} (run status: {counts})", markup=False, highlight=False)
     if summary.lost:
         first = next(iter(summary.lost.items()))
         err.print(f"error: {len(summary.lost)} chunks did not finish (chunk {first[0]}: {first[1]}); "

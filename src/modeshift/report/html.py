@@ -19,7 +19,7 @@ from ..metrics import METRIC_KEYS
 from ..scenario import Scenario, field_specs
 from .figures import CONTROLLER_LABELS, FigureFile
 
-__all__ = ["write_html", "METRIC_LABELS"]
+__all__ = ["write_html", "METRIC_LABELS", "value_text"]
 
 METRIC_LABELS: dict[str, str] = {
     "transition_duration_s": "Mode transition duration (s)",
@@ -180,16 +180,57 @@ def _provenance_html(sc: Scenario) -> str:
     for _o, key, kind, why in sorted(items):
         if key not in flat:
             continue
-        unit = specs[key].unit
+        spec = specs[key]
         reason = why.split(":", 1)[1].strip() if ":" in why else why
         rows.append(
-            [f"<code>{_e(key)}</code>", _e(kind), f"{_e(flat[key])} {_e(unit)}", f'<td class="l">{_e(reason)}</td>']
+            [f"{_e(spec.doc)} <span class='key'><code>{_e(key)}</code></span>", _e(kind),
+             f'<td class="num">{_e(value_text(spec, flat[key]))}</td>', f'<td class="l">{_e(reason)}</td>']
         )
     missing = [k for k in flat if k not in sc.provenance]
     note = ""
     if missing:
         note = f'<p class="note">No recorded source for: {", ".join(_e(k) for k in missing)}.</p>'
-    return _table(["value", "source", "value used", "reason"], rows, attrs=' id="provenance"', left=2) + note
+    return _table(["quantity", "source", "value used", "reason"], rows, attrs=' id="provenance"', left=2) + note
+
+
+_NO_UNIT = ("", "-", "1")
+
+
+def value_text(spec: Any, value: Any) -> str:
+    """A scenario value as a reader reads it: switches as on/off, choices as named, counts in words.
+
+    Parameters
+    ----------
+    spec : FieldSpec
+        The value's field (unit, kind).
+    value : object
+        The value.
+
+    Returns
+    -------
+    str
+        ``"on"``, ``"held"``, ``"1 sample"``, ``"2300 kg"``, ``"0.015"`` (no unit for a ratio).
+
+    Examples
+    --------
+    >>> from modeshift.scenario import field_specs
+    >>> s = field_specs()
+    >>> value_text(s["actuators.limits"], False), value_text(s["actuators.engine_delay_samples"], 1)
+    ('off', '1 sample')
+    >>> value_text(s["vehicle.mass_kg"], 2300.0), value_text(s["road.f_r"], 0.015)
+    ('2300 kg', '0.015')
+    """
+    if spec.boolean or isinstance(value, bool):
+        return "on" if value else "off"
+    if spec.choices is not None or isinstance(value, str):
+        return str(value)
+    num = f"{value:g}" if isinstance(value, float) else str(value)
+    unit = spec.unit
+    if unit in _NO_UNIT:
+        return num
+    if unit == "samples" and value == 1:
+        unit = "sample"
+    return f"{num} {unit}"
 
 
 def write_html(
