@@ -1,7 +1,8 @@
 """A newcomer's first hour: the README works as written, the terminal speaks the user's terms.
 
-Every shell command in the README's code blocks must exist and parse (a drift of the README from the command
-line fails here); the cheap ones run for real in a temporary folder laid out like a fresh clone.  The README's
+Every shell command in the README's code blocks must exist and parse as the shell reads it (a drift of the
+README from the command line fails here); every ``modeshift`` line runs for real in a temporary folder laid out
+like a fresh clone.  The README's
 Python and TOML examples run and load.  ``make run`` announces its install steps and ends by saying how to use
 the installed command.  ``reproduce`` and ``calibrate`` print what a user needs.
 """
@@ -33,8 +34,6 @@ ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 MAKEFILE = ROOT / "Makefile"
 SHELL_LANGS = {"sh", "bash", "shell", "console"}
-CHEAP = {"run", "gains", "codegen", "compare", "calibrate"}
-"""Subcommands the README test runs for real (each takes a second or a few); the others are parsed only."""
 
 _FENCE = re.compile(r"^```([^\n`]*)\n(.*?)^```", re.M | re.S)
 
@@ -71,15 +70,29 @@ def shell_commands(text: str) -> list[str]:
     return cmds
 
 
-def variants(command: str) -> list[list[str]]:
-    """The command without its ``[a | b]`` optional groups, and with each alternative of each group."""
-    groups = re.findall(r"\[([^\]]*)\]", command)
-    base = re.sub(r"\s*\[[^\]]*\]", "", command)
-    out = [shlex.split(base, comments=True)]
-    for g in groups:
-        for alt in g.split("|"):
-            out.append(shlex.split(f"{base} {alt.strip()}", comments=True))
-    return out
+def shell_argv(command: str) -> list[list[str]]:
+    """The argument lists bash gives each command of ``command`` typed as is (a pipe or ``;`` gives several).
+
+    Each command word runs as a recorder of its arguments, so nothing is executed; a line that is not one
+    simple command shows up as several lists or as a failure of bash (exit 127 for ``| --option``).
+    """
+    bash = shutil.which("bash")
+    assert bash, "bash is needed to read the README's lines as a user's shell does"
+    script = ("record() { printf '%s\\0' \"$@\" >> \"$ARGV\"; printf '\\n' >> \"$ARGV\"; }\n"
+              "command_not_found_handle() { echo \"not a command: $1\" >&2; return 127; }\n"
+              "modeshift() { record modeshift \"$@\"; }\n"
+              f"{command}\n")
+    import os
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        argv = Path(d) / "argv"
+        argv.write_bytes(b"")
+        p = subprocess.run([bash, "--norc", "--noprofile", "-c", script], capture_output=True, text=True,
+                           env={**os.environ, "ARGV": str(argv)}, cwd=d, timeout=30)
+        assert p.returncode == 0, f"{command!r} as a shell reads it: exit {p.returncode} {p.stderr.strip()}"
+        raw = argv.read_bytes().decode()
+    return [[a for a in chunk.split("\0") if a] for chunk in raw.split("\n") if chunk.strip("\0")]
 
 
 def makefile_targets() -> set[str]:
@@ -92,24 +105,54 @@ def venv_dir() -> str:
     return m.group(1)
 
 
-def parse_cli(args: list[str]) -> None:
-    """Parse ``modeshift ARGS`` as the command line would, without running it (unknown options, types)."""
+def parse_cli(args: list[str]) -> dict:
+    """Parse ``modeshift ARGS`` as the command line would, without running it; return the parsed values.
+
+    Fails on an unknown command or option and on a value of the wrong type; every option the line names
+    must have taken effect (a value, or a flag that is on).
+    """
     group = typer.main.get_command(app)
     root = group.context_class(group, info_name="modeshift")
     assert args, "a bare 'modeshift'"
     if args[0] in ("--help", "--version"):
-        return
+        assert len(args) == 1, args
+        return {}
     sub = group.get_command(root, args[0])
     assert sub is not None, f"no command {args[0]!r}; allowed: {', '.join(sorted(group.commands))}"
-    sub.make_context(args[0], list(args[1:]), parent=root)
+    ctx = sub.make_context(args[0], list(args[1:]), parent=root)
+    if "--help" in args[1:]:
+        return ctx.params
+    by_opt = {o: p for p in sub.params for o in (*p.opts, *getattr(p, "secondary_opts", ()))}
+    for a in args[1:]:
+        name = a.split("=", 1)[0]
+        if not name.startswith("-") or name == "-":
+            continue
+        assert name in by_opt, f"{args}: {name} is not an option of {args[0]}"
+        p = by_opt[name]
+        value = ctx.params[p.name]
+        if name in getattr(p, "secondary_opts", ()):
+            assert value is False, (args, name, value)
+        else:
+            assert value not in (None, False, [], ()), f"{args}: {name} did not take effect ({value!r})"
+    return ctx.params
 
 
-def modeshift_args(command: str) -> list[list[str]] | None:
-    """The argument lists of a ``modeshift`` command line (any spelling of the installed command), else None."""
+def modeshift_args(command: str) -> list[str] | None:
+    """The arguments of a ``modeshift`` command line as the shell passes them (any spelling of the command).
+
+    None when the line is not a ``modeshift`` command; a line that the shell reads as more than one command
+    (a pipe, brackets that are shell syntax) fails.
+    """
     first = command.split()[0]
     if first not in ("modeshift", f"{venv_dir()}/bin/modeshift"):
         return None
-    return [v[1:] for v in variants(command)]
+    line = "modeshift" + command[len(first):]
+    calls = shell_argv(line)
+    assert len(calls) == 1 and calls[0][0] == "modeshift", f"{command!r}: the shell runs {calls}"
+    args = calls[0][1:]
+    alternatives = [a for a in args if a.startswith("[") or a.endswith("]") or a == "|"]
+    assert not alternatives, f"{command!r}: {alternatives} are not options; write each variant on its own line"
+    return args
 
 
 README_COMMANDS = shell_commands(README.read_text(encoding="utf-8"))
@@ -118,7 +161,7 @@ README_COMMANDS = shell_commands(README.read_text(encoding="utf-8"))
 def test_readme_has_the_commands_a_newcomer_needs() -> None:
     firsts = [c.split()[0] for c in README_COMMANDS]
     assert "make" in firsts and "modeshift" in firsts
-    subs = {a[0] for c in README_COMMANDS if (v := modeshift_args(c)) for a in v if a}
+    subs = {v[0] for c in README_COMMANDS if (v := modeshift_args(c))}
     assert {"compare", "run", "gains", "codegen", "reproduce", "calibrate", "sweep", "sweep-report"} <= subs
 
 
@@ -134,11 +177,8 @@ def test_readme_command_exists_and_parses(command: str) -> None:
         script = ROOT / words[1]
         assert script.is_file(), command
         py_compile.compile(str(script), doraise=True)
-    elif (arg_lists := modeshift_args(command)) is not None:
-        for args in arg_lists:
-            parse_cli(args)
-        r = CliRunner().invoke(app, [*arg_lists[0][:1], "--help"])
-        assert r.exit_code == 0, r.output
+    elif (args := modeshift_args(command)) is not None:
+        parse_cli(args)
     else:
         pytest.fail(f"README command {command!r}: not a make target, the venv's activation, a script or modeshift")
 
@@ -147,14 +187,15 @@ DOC_COMMANDS = [
     (md.name, c)
     for md in sorted((ROOT / "docs").glob("*.md"))
     for c in shell_commands(md.read_text(encoding="utf-8"))
-    if modeshift_args(c) is not None
+    if c.split()[0] in ("modeshift", ".venv/bin/modeshift")
 ]
 
 
 @pytest.mark.parametrize(("doc", "command"), DOC_COMMANDS)
 def test_docs_modeshift_commands_parse(doc: str, command: str) -> None:
-    for args in modeshift_args(command) or []:
-        parse_cli(args)
+    args = modeshift_args(command)
+    assert args is not None and args[0] in typer.main.get_command(app).commands, f"{doc}: {command}"
+    parse_cli(args)
 
 
 def test_bare_modeshift_commands_come_after_the_activation_line() -> None:
@@ -175,24 +216,43 @@ def _fresh_clone_dir(tmp_path: Path) -> Path:
     return tmp_path
 
 
-def test_cheap_readme_commands_run_as_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def _needs_cycles_extra(args: list[str]) -> bool:
+    import importlib.util
+
+    return (args[0] == "cycle" and any(a in ("udds", "hwfet") for a in args)
+            and importlib.util.find_spec("fastsim") is None)
+
+
+def test_every_readme_command_runs_as_pasted(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each ``modeshift`` line of the README, as the shell passes it, in a folder laid out like a fresh clone."""
+    import time
+
     here = _fresh_clone_dir(tmp_path)
     monkeypatch.chdir(here)
     ran: list[str] = []
+    took: list[tuple[float, str]] = []
     for command in README_COMMANDS:
-        arg_lists = modeshift_args(command)
-        if not arg_lists or arg_lists[0][0] not in CHEAP:
+        args = modeshift_args(command)
+        if args is None:
             continue
-        args = arg_lists[0]
-        missing = [a for a in args if a.endswith(".toml") and not (here / a).is_file()]
+        inputs = [a for a in args if a.endswith((".toml", ".csv")) and "=" not in a and a != "my-tuned.toml"]
+        missing = [a for a in inputs if not (here / a).is_file()]
         assert not missing, f"{command}: the README neither ships nor shows {missing}"
+        if _needs_cycles_extra(args):
+            continue  # the optional extra 'cycles' (FASTSim); make test installs it
+        t0 = time.perf_counter()
         r = CliRunner().invoke(app, args)
-        assert r.exit_code == 0, f"{command}: {r.output}"
+        took.append((time.perf_counter() - t0, command))
+        assert r.exit_code == 0, f"{command}: exit {r.exit_code}: {r.output[-2000:]}"
         assert "Traceback" not in r.output
         ran.append(args[0])
-    assert set(ran) == CHEAP, ran
+    assert {"run", "gains", "codegen", "compare", "calibrate", "bench", "sweep", "sweep-report", "cycle",
+            "reproduce", "fmu", "params"} <= set(ran), ran
     assert (here / "my-car.toml").is_file()  # the README's own-vehicle example, saved as it says
     assert (here / "out" / "trajectory.csv").is_file() and (here / "mpc-c" / "ms_controller.c").is_file()
+    assert (here / "runs" / "study" / "_manifest.json").is_file() and (here / "bench" / "leaderboard.html").is_file()
+    assert (here / "runs" / "my-trace" / "results.json").is_file() and (here / "my-tuned.toml").is_file()
+    print("slowest README lines:", "; ".join(f"{t:.1f} s {c.split('#')[0].strip()}" for t, c in sorted(took)[-5:]))
 
 
 def test_readme_python_and_toml_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
