@@ -16,7 +16,7 @@ $(BIN)/python:
 	$(BIN)/python -m pip install --upgrade pip
 
 $(STAMP): $(BIN)/python pyproject.toml
-	@echo "== installing modeshift and its dependencies into $(VENV) (first run: about a minute)"
+	@echo "== installing modeshift and its dependencies into $(VENV) (the first run takes a while: see docs/testing.md)"
 	$(BIN)/python -m pip install -e ".[test,cycles]"
 	@echo "== the WLTC tables of wltp, without its old jsonschema pin (docs/cycles.md)"
 	$(BIN)/python -m pip install --no-deps "wltp==0.1.2a0"

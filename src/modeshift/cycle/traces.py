@@ -33,6 +33,8 @@ MAX_CYCLE_S = 36000.0
 """Longest cycle accepted, s (10 hours: 3.6 million samples at 10 ms)."""
 
 SPEED_UNITS = {"v_m_s": 1.0, "v_kmh": 1.0 / 3.6, "v_mph": 0.44704}
+HEADER_RULE = "a header with the time 't_s' and one speed column, " + " or ".join(f"'{k}'" for k in SPEED_UNITS)
+"""What a CSV trace's header must hold, as every message about it says."""
 """Speed columns a cycle file may have, and their factor to m/s."""
 
 BUILTIN_CYCLES = ("udds", "hwfet", "wltc", "synthetic")
@@ -122,7 +124,7 @@ def parse_trace_csv(text: str, where: str) -> tuple[np.ndarray, np.ndarray]:
             continue
         rows.append((n, cells))
     if header is None:
-        raise CycleError(f"{where}: no header; allowed: a header 't_s,v_kmh' (or v_m_s, v_mph) then one row per point")
+        raise CycleError(f"{where}: no header; allowed: {HEADER_RULE}, then one row per point")
     names = [h.lower() for h in header]
     if "t_s" not in names:
         raise CycleError(f"{where}: line {hdr_line}: header {','.join(header)!r} has no time column; allowed: a "
@@ -187,7 +189,7 @@ def load_trace(cycle: str) -> Trace:
                          "in .csv")
     if not p.is_file():
         raise CycleError(f"--cycle: {cycle}: {'is not a file' if p.exists() else 'not found'}; allowed: a CSV file "
-                         "with a header 't_s,v_kmh'")
+                         f"with {HEADER_RULE}")
     if p.stat().st_size > _MAX_FILE_BYTES:
         raise CycleError(f"{cycle}: {p.stat().st_size} bytes; allowed: at most {_MAX_FILE_BYTES >> 20} MiB")
     blob = p.read_bytes()
