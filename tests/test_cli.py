@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+import modeshift
 from modeshift.cli import app
 from modeshift.metrics import EXTENDED_KEYS, METRIC_KEYS
 from modeshift.paper import TABLE1
@@ -50,10 +52,36 @@ def test_run_json_has_exactly_the_metric_keys(nominal, controller):
         assert data[k] == pytest.approx(api[k], rel=1e-12)
 
 
-def test_run_set_changes_the_result():
+def _first_accel(out: Path, *sets: str) -> float:
+    r = invoke("run", "--out", str(out), *(x for s in sets for x in ("--set", s)))
+    assert r.exit_code == 0, r.output
+    with open(out / "trajectory.csv", newline="") as fh:
+        row = next(csv.DictReader(fh))
+    assert float(row["t_s"]) == 0.0 and int(row["mode"]) in (1, 2)  # the clutch is open: motor side alone
+    return float(row["a_m_s2"])
+
+
+def test_run_set_changes_the_result(tmp_path):
+    """Each --set takes effect, both together as a scenario file with the same values, by the size physics says."""
     a = json.loads(invoke("run", "--format", "json").stdout)
-    b = json.loads(invoke("run", "--format", "json", "--set", "controller.r_w2=10", "--set", "road.f_r=0.04").stdout)
+    sets = ("controller.r_w2=10", "road.f_r=0.04")
+    b = json.loads(invoke("run", "--format", "json", *(x for s in sets for x in ("--set", s))).stdout)
+    f = tmp_path / "changed.toml"
+    f.write_text('extends = "paper-2014"\n[controller]\nr_w2 = 10.0\n[road]\nf_r = 0.04\n', encoding="utf-8")
+    via_file = json.loads(invoke("run", "--scenario", str(f), "--format", "json").stdout)
+    assert b == via_file  # the same two values read from a file: the same run, every metric
     assert a["clutch_friction_work_J"] != b["clutch_friction_work_J"]
+    only_rw2 = json.loads(invoke("run", "--format", "json", "--set", sets[0]).stdout)
+    assert only_rw2["clutch_friction_work_J"] != a["clutch_friction_work_J"]
+    # road.f_r: with the clutch open at t = 0 the motor side alone carries the car, so its acceleration drops by
+    # the extra rolling resistance reflected to the motor: df_r m g cos(alpha) (R/i)^2 / J'_m (eq. (1)-(4))
+    sc = modeshift.load_scenario("paper-2014").to_flat()
+    m, g, R, i = sc["vehicle.mass_kg"], sc["road.g_m_s2"], sc["vehicle.wheel_radius_m"], sc["driveline.gear_ratio"]
+    J = sc["driveline.J_m_kg_m2"] + sc["driveline.J_c_kg_m2"] + sc["driveline.J_gb_kg_m2"] + m * (R / i) ** 2
+    expected = -(0.04 - sc["road.f_r"]) * m * g * math.cos(math.radians(sc["road.grade_deg"])) * (R / i) ** 2 / J
+    da = _first_accel(tmp_path / "fr", sets[1]) - _first_accel(tmp_path / "base")
+    assert da == pytest.approx(expected, rel=1e-4)  # the CSV keeps 10 digits
+    assert expected < -0.1  # a change a reader sees: about -0.19 m/s^2
 
 
 def test_run_out_writes_trajectory_and_metrics(tmp_path, nominal):

@@ -327,18 +327,63 @@ def test_every_numeric_field_has_a_bounded_documented_range():
             assert spec.check(spec.lo if not spec.lo_open else np.nextafter(spec.lo, np.inf)) is not None
 
 
-def test_shipped_scenarios_examples_and_experiments_are_valid():
-    for name in list_scenarios():
-        load_scenario(name)
-    for p in sorted((ROOT / "docs" / "examples").glob("*.toml")):
-        if "[vehicle]" in p.read_text(encoding="utf-8"):
-            load_scenario(p)
-    for name in list_experiments():
-        load_experiment(name)
-    for p in sorted((ROOT / "tests" / "golden").glob("sweep_*.toml")):
-        from modeshift.sweep import load_spec
+def _flat_toml(data: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in data.items():
+        if isinstance(v, dict):
+            out.update(_flat_toml(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
 
-        load_spec(p)
+
+def test_shipped_scenarios_examples_and_experiments_are_valid():
+    """Every shipped file loads as what it is and carries the values it states."""
+    import math
+    import tomllib
+
+    from modeshift.calibrate import load_targets
+    from modeshift.sweep import load_spec
+
+    names = list_scenarios()
+    assert {"paper-2014", "realistic", "realistic-compliant", "cycle-car"} <= set(names)
+    for name in names:
+        sc = load_scenario(name)
+        assert sc.name == name
+        raw = _flat_toml(tomllib.loads(resources.files("modeshift").joinpath(f"scenarios/{name}.toml").read_text()))
+        flat = sc.to_flat()
+        stated = {k: v for k, v in raw.items() if k in flat}
+        assert stated, name
+        for k, v in stated.items():
+            assert flat[k] == v, (name, k)
+    kinds = {}
+    for p in sorted((ROOT / "docs" / "examples").glob("*.toml")):
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+        if "extends" in data:
+            sc = load_scenario(p)
+            flat = sc.to_flat()
+            stated = {k: v for k, v in _flat_toml(data).items() if k in flat}
+            assert stated and all(flat[k] == v for k, v in stated.items()), p.name
+            kinds[p.name] = "scenario"
+        elif "grid" in data or "monte_carlo" in data:
+            spec = load_spec(p)
+            grid = math.prod(len(v) if isinstance(v, list) else v["linspace"][2] for v in data.get("grid", {}).values())
+            assert spec.size == grid * data.get("monte_carlo", {}).get("n", 1), p.name
+            kinds[p.name] = "sweep"
+        else:
+            targets = load_targets(str(p))
+            assert targets and all(t.controller in STRATEGIES for t in targets), p.name
+            kinds[p.name] = "targets"
+    assert kinds.get("compact-car.toml") == "scenario" and kinds.get("compact-car-measured.toml") == "targets"
+    for name in list_experiments():
+        exp = load_experiment(name)
+        assert exp.name == name and exp.controllers and all(c in STRATEGIES for c in exp.controllers)
+        assert exp.n_variants >= 1
+    goldens = sorted((ROOT / "tests" / "golden").glob("sweep_*.toml"))
+    assert goldens
+    for p in goldens:
+        spec = load_spec(p)
+        assert spec.size >= 1 and spec.controller in STRATEGIES, p.name
 
 
 def test_paper_values_within_the_new_ranges_are_unchanged():

@@ -288,6 +288,54 @@ def test_realistic_runs_with_an_honest_status(realistic_runs, name):
     assert ex["engine_stalled"] == 0.0
 
 
+def true_limit_excess(sc, T_m, T_c, T_e, w_m, w_e, engine_on):
+    """Samples whose held command asks more than the plant's actuators can give at the TRUE speeds.
+
+    The limits are the vehicle's, computed here from the scenario's values (motor ``min(T_max, P_max/|w_m|)``,
+    engine + ISG ``T_peak s(n_e) + T_isg,max`` and ``T_e,min`` while it runs, clutch ``mu_s F_c,max R_c``), not
+    the bounds the strategy's limiter computes.  A strategy sees only the sensors, so each limit is taken at its
+    most lenient within the sensors' error band (3 standard deviations of noise plus one quantisation step).
+    """
+    from modeshift.physics import engine_full_load_Nm, motor_torque_limit_Nm
+
+    f = sc.to_flat()
+    band = 3.0 * f["sensors.noise_std_rad_s"] + f["sensors.resolution_rad_s"]
+    tol = 1e-6
+    wm_low = np.maximum(np.abs(w_m) - band, 0.0)
+    m_hi = motor_torque_limit_Nm(f["actuators.motor_T_max_Nm"], f["actuators.motor_P_max_W"], wm_low)
+    e_hi = np.array([max(engine_full_load_Nm(f["actuators.engine_T_peak_Nm"], w + d) for d in (-band, 0.0, band))
+                     for w in w_e]) + f["actuators.isg_T_max_Nm"]
+    c_hi = f["clutch.mu_s"] * f["clutch.F_c_max_N"] * f["clutch.R_c_m"]
+    return {
+        "motor": int(np.sum(np.abs(T_m) > m_hi + tol)),
+        "engine_max": int(np.sum(engine_on & (T_e > e_hi + tol))),
+        "engine_min": int(np.sum(engine_on & (T_e < f["actuators.engine_T_min_Nm"] - tol))),
+        "clutch": int(np.sum(np.abs(T_c) > c_hi + tol)),
+    }
+
+
+@pytest.mark.parametrize("name", LITERATURE_STRATEGIES)
+def test_realistic_commands_stay_inside_the_plants_true_limits(recorder, name):
+    """The output limiter's bounds are the strategy's own; the count here is against the plant's true limits."""
+    sc = modeshift.load_scenario("realistic")
+    rec = recorder(ScenarioBatch.from_scenarios([sc]), name)
+    n = len(rec.T_m)
+    w_m, w_e = rec.result.omega_m_rad_s[:n, 0], rec.result.omega_e_rad_s[:n, 0]  # the speeds each command met
+    excess = true_limit_excess(sc, rec.T_m, rec.T_c, rec.T_e, w_m, w_e, rec.engine_on)
+    assert excess == {"motor": 0, "engine_max": 0, "engine_min": 0, "clutch": 0}, excess
+
+
+def test_the_true_limit_count_sees_commands_beyond_the_plant(recorder):
+    """The count can fail: the paper's baseline, which has no output limiter, asks more clutch torque than the
+    realistic clutch has."""
+    sc = modeshift.load_scenario("realistic")
+    rec = recorder(ScenarioBatch.from_scenarios([sc]), "baseline")
+    n = len(rec.T_m)
+    excess = true_limit_excess(sc, rec.T_m, rec.T_c, rec.T_e, rec.result.omega_m_rad_s[:n, 0],
+                               rec.result.omega_e_rad_s[:n, 0], rec.engine_on)
+    assert excess["clutch"] > 0, excess
+
+
 @pytest.mark.parametrize("name", LITERATURE_STRATEGIES)
 def test_no_lock_up_is_armed_through_lagging_actuators(paper, name):
     """The laws know the clutch lags (their T̂_c models it): with lags the supervisor arms no hand-over."""
