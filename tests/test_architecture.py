@@ -89,6 +89,11 @@ def test_no_module_imports_the_package_root():
             assert imp != "modeshift", f"{mod} imports the package root"
 
 
+def test_the_modules_are_found():
+    """The checks of this file read every module of the package: none of them passes on an empty list."""
+    assert "modeshift.simulate.loop" in MODULES and "modeshift.cli.app" in MODULES and len(MODULES) > 50
+
+
 def test_no_import_cycles():
     graph = {}
     for mod, path in MODULES.items():
@@ -118,3 +123,4 @@ def test_no_import_cycles():
     for m in graph:
         if m not in state:
             visit(m)
+    assert len(state) == len(graph) > 50 and all(v == 2 for v in state.values())
