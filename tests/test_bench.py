@@ -350,7 +350,8 @@ def test_outputs_are_written_and_agree(page, small):
     assert pngs == ["bench_pareto.png", "bench_traces_nominal.png", "bench_traces_paper_worst.png"]
     html = (out / "leaderboard.html").read_text()
     assert html.count("data:image/png;base64,") == 3 and "http://" not in html and "https://" not in html
-    assert 'id="leaderboard"' in html and "suite-v1" in html and "modeshift run --scenario" in html
+    words = re.sub(r"<[^>]+>", "", html)  # the page's text: a command's words are spans that wrap only between them
+    assert 'id="leaderboard"' in html and "suite-v1" in html and "modeshift run --scenario" in words
     text = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", html).lower()
     for word in ("issue", "review", "ticket", "helper", "session"):
         assert word not in text, word

@@ -56,7 +56,7 @@ def test_reproduce_writes_results_csvs_figures_and_page(report: Path) -> None:
     assert page.count("data:image/png;base64,") == len(FIGURES)
     for key in ("modeshift", "numpy", "scipy", "python"):
         assert f'<td class="l">{key}</td>' in page
-    assert "modeshift reproduce --out" in page
+    assert "modeshift reproduce --out" in re.sub(r"<[^>]+>", "", page)  # a command's words are no-wrap spans
     assert "assumed" in page and "driver.T_dem0_Nm" in page
     meta = json.loads((report / "meta.json").read_text())
     assert meta["claims"] and all("holds" in c for c in meta["claims"])

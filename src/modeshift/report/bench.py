@@ -35,7 +35,7 @@ from ..bench.runner import CASE_KEYS, LEADERBOARD_KEYS, BenchResult, EntryRun, c
 from ..bench.suite import Case  # noqa: E402
 from ..jsonio import dump_json  # noqa: E402
 from ..metrics import JERK_LIMITS_M_S3  # noqa: E402
-from .html import _CSS, _e, _num, _table  # noqa: E402
+from .html import _CSS, _e, _num, _table, cmd_html  # noqa: E402
 
 __all__ = ["write_bench_outputs", "leaderboard_csv_rows", "Trace", "trace_runs", "PAPER_ENTRY", "WHISKERS"]
 
@@ -168,7 +168,8 @@ def traces_figure(traces: Sequence[Trace], title: str, outdir: Path, stem: str) 
                 axs[1, 0].axhline(-lim, color="0.3", lw=0.7, ls="--")
         for ax in axs[1]:
             ax.set_xlabel("Time (s)")
-        axs[0, 1].legend(loc="best", ncol=2)
+        handles, labels = axs[0, 1].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside right upper")  # beside the axes: no trace hidden under it
         fig.suptitle(title)
         return _save(fig, outdir, stem)
 
@@ -214,20 +215,25 @@ def _pct(v: Any) -> str:
 
 
 def _leaderboard_html(rows: Sequence[dict[str, Any]]) -> str:
-    head = ["entry", "strategy", "lock-up", "not ok", "jerk median (m/s³)", "jerk worst (m/s³)",
-            "< 10 m/s³ (Germany)", "< 17.64 m/s³ (China)", "W_sl median (J)", "W_sl worst (J)",
-            "torque hole median (N·m·s)", "torque hole worst (N·m·s)", "VDV W_d median (m/s^1.75)",
-            "VDV W_d worst (m/s^1.75)", "lock-up median (s)", "lock-up worst (s)",
-            "bound / rate / against slip / rated envelope",
-            "stalls", "QP fallbacks"]
-    body, classes = [], []
+    """Two tables of one row per entry, each narrow enough for the page: outcome and comfort, then friction,
+    torque hole, vibration dose, lock-up time and the command checks."""
+    head1 = ["entry", "strategy", "lock-up", "not ok", "jerk median (m/s³)", "jerk worst (m/s³)",
+             "< 10 m/s³ (Germany)", "< 17.64 m/s³ (China)"]
+    head2 = ["entry", "W_sl median (J)", "W_sl worst (J)", "torque hole median (N·m·s)",
+             "torque hole worst (N·m·s)", "VDV W_d median (m/s^1.75)", "VDV W_d worst (m/s^1.75)",
+             "lock-up median (s)", "lock-up worst (s)", "bound / rate / against slip / rated envelope",
+             "stalls", "QP fallbacks"]
+    body1, body2, classes = [], [], []
     for r in rows:
-        body.append([
-            f"<b>{_e(r['name'])}</b>", _e(r["strategy"]),
+        name = f'<td class="l name"><b>{_e(r["name"])}</b></td>'
+        body1.append([
+            name, _e(r["strategy"]),
             f"{r['ok']}/{r['cases']} ({_pct(r['lockup_rate'])})", _e(_not_ok(r)),
             _num(r["jerk_median_m_s3"], 2), _num(r["jerk_worst_m_s3"], 2),
             _pct(r["share_jerk_under_10"]), _pct(r["share_jerk_under_17_64"]),
-            _num(r["wsl_median_J"], 2), _num(r["wsl_worst_J"], 2),
+        ])
+        body2.append([
+            name, _num(r["wsl_median_J"], 2), _num(r["wsl_worst_J"], 2),
             _num(r["torque_hole_median_Nms"], 2), _num(r["torque_hole_worst_Nms"], 2),
             _num(r["vdv_median_m_s175"], 3), _num(r["vdv_worst_m_s175"], 3),
             _num(r["lock_time_median_s"], 3), _num(r["lock_time_worst_s"], 3),
@@ -236,7 +242,8 @@ def _leaderboard_html(rows: Sequence[dict[str, Any]]) -> str:
             str(r["stalls"]), "–" if r["qp_fallbacks"] is None else str(r["qp_fallbacks"]),
         ])
         classes.append("fail" if r["ok"] < r["cases"] else "")
-    return _table(head, body, attrs=' id="leaderboard"', left=2, row_classes=classes)
+    return (_table(head1, body1, attrs=' id="leaderboard"', left=2, row_classes=classes)
+            + _table(head2, body2, attrs=' id="leaderboard-more"', left=1, row_classes=classes))
 
 
 def _worst_html(rows: Sequence[dict[str, Any]]) -> str:
@@ -247,7 +254,7 @@ def _worst_html(rows: Sequence[dict[str, Any]]) -> str:
                                          ("wsl", "W_sl", "J", "wsl_worst_J")):
             cmd = r[f"{prefix}_worst_command"]
             body.append([_e(r["name"]), _e(label), f"{_num(r[key], 3)} {unit}", _e(r[f"{prefix}_worst_case"] or "–"),
-                         f'<td class="l"><code>{_e(cmd)}</code></td>' if cmd else "–"])
+                         f'<td class="l">{cmd_html(cmd)}</td>' if cmd else "–"])
     return _table(head, body, attrs=' id="worst-cases"', left=2)
 
 
@@ -286,7 +293,7 @@ def write_html(path: Path, result: BenchResult, figures: Sequence[tuple[Path, Pa
         f"<h1>Mode-transition benchmark, suite <code>{_e(result.suite.version)}</code></h1>",
         f"<p>{len(result.runs)} entries, each on {n_cases} cases of suite <code>{_e(result.suite.version)}</code> "
         f"({_e(result.suite.source)}) with the gains of <code>{_e(result.tuned_source)}</code>. "
-        f"Made by <code>{_e(command)}</code> in {result.wall_time_s:.1f} s of runs "
+        f"Made by {cmd_html(command)} in {result.wall_time_s:.1f} s of runs "
         f"({result.warm_up_s:.1f} s of them compiling or loading the compiled closed loops, before any entry was "
         "timed).</p>",
         f"<p class='note'>{_e(result.suite.description)}.</p>",

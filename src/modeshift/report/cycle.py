@@ -19,7 +19,7 @@ import numpy as np
 from ..metrics import JERK_LIMITS_M_S3
 from ..scenario import Scenario
 
-__all__ = ["write_cycle_report", "cycle_figures", "MODE_STYLE"]
+__all__ = ["write_cycle_report", "cycle_figures", "temperature_axis", "MODE_STYLE", "TRANSITION_LABELS"]
 
 MODE_STYLE: dict[int, tuple[str, str]] = {
     1: ("electric", "#ffffff"),
@@ -32,14 +32,26 @@ MODE_STYLE: dict[int, tuple[str, str]] = {
 }
 """Recorded mode -> (label, shading colour) of the speed figure."""
 
-_CSS = """
-body{font-family:Georgia,'DejaVu Serif',serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222;
-line-height:1.45}h1{font-size:1.6em}h2{border-bottom:1px solid #bbb;padding-bottom:.2em;margin-top:2em}
-table{border-collapse:collapse;margin:.8em 0;font-size:.9em}th,td{border:1px solid #ccc;padding:.25em .6em;
-text-align:right}th{background:#f0f0f0}td.l,th.l{text-align:left}figure{margin:1.5em 0;text-align:center}
-figure img{max-width:100%;border:1px solid #ddd}figcaption{font-size:.9em;color:#444}.note{color:#555;font-size:.9em}
-div.wrap{overflow-x:auto;max-height:30em;overflow-y:auto}
-"""
+TRANSITION_LABELS: dict[str, str] = {
+    "kind": "transition",
+    "t_start_s": "start (s)",
+    "t_end_s": "end (s)",
+    "outcome": "outcome",
+    "why": "reason",
+    "max_abs_jerk_m_s3": "largest |jerk| (m/s³)",
+    "friction_work_J": "friction work W_sl (J)",
+    "clutch_temp_peak_C": "clutch temperature, peak (°C)",
+    "torque_shortfall_max_Nm": "torque shortfall, max (N m)",
+    "torque_hole_Nms": "torque hole (N m s)",
+    "v_start_m_s": "speed at the start (m/s)",
+}
+"""Column headings of the transitions table (a column without one shows its name)."""
+
+
+def _css() -> str:
+    from .html import CSS
+
+    return CSS + "div.tall{max-height:30em;overflow-y:auto}\n"
 
 
 def _e(s: Any) -> str:
@@ -64,6 +76,37 @@ def _runs(mode: np.ndarray) -> list[tuple[int, int, int]]:
     return [(int(a), int(b), int(mode[a])) for a, b in zip(starts, stops, strict=True)]
 
 
+def temperature_axis(temp_C: np.ndarray, limit_C: float) -> tuple[float, float]:
+    """The temperature axis of the clutch figure: the trace's own range, with the limit when it is near.
+
+    The limit is on the axis when the trace comes within its own span of it (or passes it); otherwise the
+    axis fits the trace (at least 5 K tall), so that a trace of a few kelvin is not drawn flat.
+
+    Parameters
+    ----------
+    temp_C : ndarray
+        The clutch temperature trace, °C.
+    limit_C : float
+        The supervisor's temperature limit, °C.
+
+    Examples
+    --------
+    >>> temperature_axis(np.array([60.0, 63.3]), 250.0)
+    (58.0, 65.0)
+    >>> lo, hi = temperature_axis(np.array([60.0, 240.0]), 250.0); hi > 250.0
+    True
+    """
+    fin = temp_C[np.isfinite(temp_C)]
+    t_lo, t_hi = (float(fin.min()), float(fin.max())) if fin.size else (limit_C - 5.0, limit_C)
+    span = max(t_hi - t_lo, 5.0)
+    if limit_C - t_hi <= span:
+        t_hi = max(t_hi, limit_C)
+        span = max(t_hi - t_lo, 5.0)
+    mid = 0.5 * (t_lo + t_hi)
+    pad = 0.1 * span
+    return (float(math.floor(min(t_lo, mid - span / 2) - pad)), float(math.ceil(max(t_hi, mid + span / 2) + pad)))
+
+
 def cycle_figures(result: Any, temp_limit_C: float, outdir: Path) -> list[tuple[str, Path]]:
     """Draw the three figures of a recorded cycle into ``outdir``; return ``(caption, png path)`` pairs.
 
@@ -86,7 +129,7 @@ def cycle_figures(result: Any, temp_limit_C: float, outdir: Path) -> list[tuple[
     t = tj["t_s"].to_numpy()
     mode = np.nan_to_num(tj["mode"].to_numpy(), nan=1.0).astype(int)
     files = []
-    fig, ax = plt.subplots(figsize=(11, 4.2))
+    fig, ax = plt.subplots(figsize=(11, 4.2), layout="constrained")
     seen = set()
     for a, b, m in _runs(mode):
         if m == 1:
@@ -100,27 +143,33 @@ def cycle_figures(result: Any, temp_limit_C: float, outdir: Path) -> list[tuple[
     for m in sorted(seen):
         handles.append(Patch(color=MODE_STYLE[m][1]))
         labels.append(MODE_STYLE[m][0])
-    ax.legend(handles, labels, loc="upper right", fontsize=8, ncol=2)
+    fig.legend(handles, labels, loc="outside right upper", fontsize=8)  # beside the axes, over no trace
     ax.set_xlabel("time (s)")
     ax.set_ylabel("speed (km/h)")
     ax.set_xlim(0, t[-1])
     ax.set_title(f"{result.trace.name}: speed and modes ({result.controller} on {result.scenario})")
     p = outdir / "cycle_speed_modes.png"
-    fig.tight_layout()
     fig.savefig(p, dpi=110)
     plt.close(fig)
     files.append(("Speed trace and the driven speed; shaded: the modes the supervisor was in", p))
 
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(11, 5), sharex=True)
-    a1.plot(t, tj["clutch_temp_C"], color="#c00000", lw=1.0)
-    a1.axhline(temp_limit_C, color="#c00000", ls="--", lw=0.8, label=f"limit {temp_limit_C:g} °C")
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(11, 5), sharex=True, layout="constrained")
+    temp = tj["clutch_temp_C"].to_numpy(dtype=float)
+    a1.plot(t, temp, color="#c00000", lw=1.0, label="clutch plates")
+    lo, hi = temperature_axis(temp, temp_limit_C)
+    a1.set_ylim(lo, hi)
+    if temp_limit_C <= hi:
+        a1.axhline(temp_limit_C, color="#c00000", ls="--", lw=0.8, label=f"limit {temp_limit_C:g} °C")
+    else:  # the limit is far above the trace: the axis fits the trace, the limit is said in words
+        a1.plot([], [], color="#c00000", ls="--", lw=0.8, label=f"limit {temp_limit_C:g} °C (above the axis)")
     a1.set_ylabel("clutch plates (°C)")
-    a1.legend(loc="upper right", fontsize=8)
-    a2.plot(t, tj["soc"], color="#2e75b6", lw=1.0)
+    a2.plot(t, tj["soc"], color="#2e75b6", lw=1.0, label="state of charge")
     a2.set_ylabel("state of charge")
     a2.set_xlabel("time (s)")
     a2.set_xlim(0, t[-1])
-    fig.tight_layout()
+    h1, l1 = a1.get_legend_handles_labels()
+    h2, l2 = a2.get_legend_handles_labels()
+    fig.legend(h1 + h2, l1 + l2, loc="outside right upper", fontsize=8)
     p = outdir / "cycle_clutch_temperature.png"
     fig.savefig(p, dpi=110)
     plt.close(fig)
@@ -128,7 +177,7 @@ def cycle_figures(result: Any, temp_limit_C: float, outdir: Path) -> list[tuple[
 
     trs = result.transitions
     ran = trs[trs["outcome"].isin(["completed", "aborted"])]
-    fig, ax = plt.subplots(figsize=(8, 3.8))
+    fig, ax = plt.subplots(figsize=(8, 3.8), layout="constrained")
     for kind, color in (("electric->hybrid (clutch start)", "#c55a11"), ("electric->hybrid (ISG start)", "#bf9000"),
                         ("hybrid->electric", "#2e75b6")):
         vals = ran.loc[ran["kind"] == kind, "max_abs_jerk_m_s3"].to_numpy()
@@ -140,8 +189,8 @@ def cycle_figures(result: Any, temp_limit_C: float, outdir: Path) -> list[tuple[
         ax.text(lim, ax.get_ylim()[1] * 0.95, " " + name, fontsize=8, va="top")
     ax.set_xlabel("largest |jerk| of a transition (m/s³)")
     ax.set_ylabel("transitions")
-    ax.legend(fontsize=8, loc="center right")
-    fig.tight_layout()
+    if ax.get_legend_handles_labels()[0]:
+        fig.legend(fontsize=8, loc="outside lower center", ncol=3)
     p = outdir / "cycle_jerk_histogram.png"
     fig.savefig(p, dpi=110)
     plt.close(fig)
@@ -163,10 +212,19 @@ def write_cycle_report(result: Any, scenario: Scenario, out: Path) -> Path:
     """
     out.mkdir(parents=True, exist_ok=True)
     figs = cycle_figures(result, float(scenario.supervisor.clutch_temp_max_C), out)
-    rows = "".join(f"<tr><td class='l'>{_e(k)}</td><td>{_e(_num(v))}</td></tr>" for k, v in result.summary.items())
+    from ..cli.cycle import CYCLE_LABELS
+
+    def label(k: str, labels: dict[str, str]) -> str:
+        if k not in labels:
+            return _e(k)
+        return f"{_e(labels[k])} <span class='key'><code>{_e(k)}</code></span>"
+
+    rows = "".join(f"<tr><td class='l'>{label(k, CYCLE_LABELS)}</td><td>{_e(_num(v))}</td></tr>"
+                   for k, v in result.summary.items())
     trs = result.transitions
-    head = "".join(f"<th>{_e(c)}</th>" for c in trs.columns)
-    body = "".join("<tr>" + "".join(f"<td>{_e(_num(v))}</td>" for v in r) + "</tr>"
+    head = "".join(f"<th>{_e(TRANSITION_LABELS.get(c, c))}</th>" for c in trs.columns)
+    body = "".join("<tr>" + "".join(f"<td class='l'>{_e(v)}</td>" if isinstance(v, str) else f"<td>{_e(_num(v))}</td>"
+                                    for v in r) + "</tr>"
                    for r in trs.itertuples(index=False))
     fig_html = ""
     for cap, p in figs:
@@ -174,13 +232,15 @@ def write_cycle_report(result: Any, scenario: Scenario, out: Path) -> Path:
         fig_html += (f"<figure><img alt='{_e(cap)}' src='data:image/png;base64,{data}'>"
                      f"<figcaption>{_e(cap)} ({_e(p.name)})</figcaption></figure>")
     page = (f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{_e(result.trace.name)} – "
-            f"modeshift cycle</title><style>{_CSS}</style></head><body>"
+            f"modeshift cycle</title><meta name='viewport' content='width=device-width, initial-scale=1'>"
+            f"<style>{_css()}</style></head><body>"
             f"<h1>Drive cycle {_e(result.trace.name)}: {_e(result.controller)} on {_e(result.scenario)}</h1>"
             f"<p class='note'>Trace: {_e(result.trace.source)}, {result.trace.duration_s:g} s, "
             f"{result.trace.distance_m / 1000:.2f} km. Status: {_e(result.status)}.</p>"
-            f"<h2>Results</h2><table><tr><th class='l'>result</th><th>value</th></tr>{rows}</table>"
+            f"<h2>Results</h2><div class='wrap'><table id='results'><tr><th class='l'>result</th><th>value</th></tr>"
+            f"{rows}</table></div>"
             f"<h2>Figures</h2>{fig_html}"
-            f"<h2>Transitions</h2><div class='wrap'><table><tr>{head}</tr>{body}</table></div>"
+            f"<h2>Transitions</h2><div class='wrap tall'><table id='transitions'><tr>{head}</tr>{body}</table></div>"
             "</body></html>")
     p = out / "index.html"
     p.write_text(page, encoding="utf-8")

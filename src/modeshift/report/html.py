@@ -19,7 +19,7 @@ from ..metrics import METRIC_KEYS
 from ..scenario import Scenario, field_specs
 from .figures import CONTROLLER_LABELS, FigureFile
 
-__all__ = ["write_html", "METRIC_LABELS", "value_text"]
+__all__ = ["write_html", "METRIC_LABELS", "value_text", "cmd_html", "CSS"]
 
 METRIC_LABELS: dict[str, str] = {
     "transition_duration_s": "Mode transition duration (s)",
@@ -43,8 +43,34 @@ th,td{border:1px solid #ccc;padding:.25em .6em;text-align:right}th{background:#f
 td.l,th.l{text-align:left}tr.fail td{background:#fff1f0}td.ok{color:#16702e}td.bad{color:#b3261e;font-weight:bold}
 figure{margin:1.5em 0;text-align:center}figure img{max-width:100%;border:1px solid #ddd}
 figcaption{font-size:.9em;color:#444}code,pre{background:#f6f6f6;padding:.1em .3em;font-size:.9em}
-.note{color:#555;font-size:.9em}div.wrap{overflow-x:auto}
+.note{color:#555;font-size:.9em}div.wrap{overflow-x:auto;max-width:100%}
+td{white-space:nowrap}td.l{white-space:normal}th{white-space:normal;vertical-align:bottom}
+code.cmd .tok,.num{white-space:nowrap}span.key{font-size:.85em;color:#555}
+img{max-width:100%;height:auto}
 """
+"""Shared by the report, the leaderboard and the cycle pages: numbers never wrap (a cell of digits stays one
+line; a table wider than the page scrolls inside its box), text cells wrap at spaces, a command wraps only
+between its words (``--set`` stays whole)."""
+
+
+def cmd_html(command: str) -> str:
+    """A shell command as HTML that wraps only at its spaces: each word a no-wrap span (copies as typed).
+
+    Parameters
+    ----------
+    command : str
+        The command line.
+
+    Examples
+    --------
+    >>> cmd_html("run --set a=1").split(" ")
+    ['<code', 'class="cmd"><span', 'class="tok">run</span>', '<span', 'class="tok">--set</span>', '<span', \
+'class="tok">a=1</span></code>']
+    """
+    return '<code class="cmd">' + " ".join(f'<span class="tok">{_e(w)}</span>' for w in command.split(" ")) + "</code>"
+
+
+CSS = _CSS
 
 
 def _e(s: Any) -> str:
@@ -275,7 +301,7 @@ def write_html(
         f"<style>{_CSS}</style></head><body>",
         "<h1>Reproduction of section 4 of Sun et al., “A Novel Torque Coordination Control Strategy of a "
         "Single-Shaft Parallel HEV Based on MPC” (Mathematical Problems in Engineering 2015, article 960678)</h1>",
-        f"<p>Made by <code>{_e(command)}</code> in {wall_time_s:.1f} s. "
+        f"<p>Made by {cmd_html(command)} in {wall_time_s:.1f} s. "
         "Every number below is computed by this run; the paper's numbers are shown beside them where the paper "
         "states them (Table 1). The paper's text states no numbers for the studies of sections 4.2 and 4.3; "
         "the values shown for them are computed here.</p>",
