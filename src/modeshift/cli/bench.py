@@ -157,8 +157,9 @@ def bench_command(
                               highlight=False, markup=False)
 
     if fmt == "table":
-        err_console.print("compiling the closed loops (the first run of an installation: a minute or two; later "
-                          "runs load them) ...", highlight=False, markup=False)
+        err_console.print("compiling the closed loops, or loading them compiled (the first run of an installation "
+                          "compiles, a minute or more; later runs load them in seconds) ...", highlight=False,
+                          markup=False)
     result = run_bench(s, entries, families=fams, tuned_source=source, progress=progress)
     result.meta["command"] = command
     doc = result.to_dict()
