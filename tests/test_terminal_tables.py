@@ -139,3 +139,17 @@ def test_sweep_report_command_honours_columns(sweep_dir, tmp_path):
     table = r.output.split("worst ")[0]
     assert "…" not in table and max(len(line) for line in table.splitlines()) <= 80
     assert "clutch_friction_work_J" in _tokens(table)
+
+
+def test_a_long_text_cell_wraps_instead_of_being_cut():
+    reason = "no_lockup 12, failed: the QP solver found no feasible point on the last sample 3"
+    cols = [Col("entry", numeric=False), Col("not ok", numeric=False), Col("jerk")]
+    con = Console(width=80, file=io.StringIO(), record=True, color_system=None)
+    for t in fitted_tables("t", cols, [["smc", reason, "1.25"]], 80):
+        con.print(t)
+    text = con.export_text()
+    assert "…" not in text and max(len(line) for line in text.splitlines()) <= 80
+    words = [w for w in re.split(r"[\s│┃]+", text) if w]
+    for w in reason.split():
+        assert w in words, w
+    assert "1.25" in words

@@ -4,7 +4,7 @@ rich shrinks a table that is wider than the console by wrapping or cutting its c
 by leaving narrow columns empty.  :func:`fitted_tables` instead keeps every cell whole: each
 column is exactly as wide as its longest cell (or the longest word of its header), and where the
 columns do not fit the width they are spread over several tables, each repeating the first (key)
-column.  Headers wrap at spaces.
+column.  Headers wrap at spaces; a text cell longer than the window wraps (folds), a number never does.
 """
 
 from __future__ import annotations
@@ -70,6 +70,8 @@ def fitted_tables(title: str, cols: Sequence[Col], rows: Sequence[Sequence[str]]
 
     needs = [_need(c, [r[j] for r in rows]) for j, c in enumerate(cols)]
     key_w = min(needs[0], key_max if key_max is not None else max(8, width // 2))
+    room = max(8, width - _EDGE - key_w - 2 * _PER_COLUMN)  # the most one column beside the key can have
+    needs = [n if j == 0 or cols[j].numeric else min(n, room) for j, n in enumerate(needs)]  # long text wraps
     groups: list[list[int]] = [[]]
     used = _EDGE + key_w + _PER_COLUMN
     for j in range(1, len(cols)):
