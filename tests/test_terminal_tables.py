@@ -153,3 +153,20 @@ def test_a_long_text_cell_wraps_instead_of_being_cut():
     for w in reason.split():
         assert w in words, w
     assert "1.25" in words
+
+
+@pytest.mark.parametrize("width", WIDTHS)
+def test_gains_keep_every_number_whole(width):
+    from modeshift.cli.gains import render_gains
+
+    js = runner.invoke(app, ["gains", "--format", "json"])
+    g = json.loads(js.stdout)
+    con = Console(width=width, file=io.StringIO(), record=True, color_system=None)
+    render_gains(g, con)
+    tables = con.export_text().split("x(k) = ")[0]
+    assert "…" not in tables and max(len(line) for line in tables.splitlines()) <= width
+    tokens = _tokens(tables)
+    for name in ("Kx", "Kr"):
+        for row in g[name]:
+            for x in row:
+                assert f"{x:.6e}" in tokens, (name, x)

@@ -14,8 +14,6 @@ from __future__ import annotations
 from typing import Any
 
 from rich.console import Console
-from rich.markup import escape
-from rich.table import Table
 
 __all__ = ["gain_labels", "render_gains", "LAW"]
 
@@ -87,16 +85,15 @@ def render_gains(g: dict[str, list[list[float]]], console: Console) -> None:
     console : rich.console.Console
         Where to print.
     """
+    from .tables import Col, fitted_tables
+
     lab = gain_labels(1, 1)
     for name in ("Kx", "Kr"):
         rows, cols = lab["rows"][name], lab["columns"][name]
-        t = Table(title=escape(f"{name} of {LAW} [N m per rad/s]"), title_justify="left")
-        t.add_column("", no_wrap=True)
-        for c in cols:
-            t.add_column(escape(_PRETTY[c]), justify="right", no_wrap=True)
-        for rname, row in zip(rows, g[name], strict=True):
-            t.add_row(escape(_PRETTY[rname]), *(f"{x:.6e}" for x in row))
-        console.print(t)
+        heads = [Col("", numeric=False), *(Col(_PRETTY[c]) for c in cols)]
+        cells = [[_PRETTY[rname], *(f"{x:.6e}" for x in row)] for rname, row in zip(rows, g[name], strict=True)]
+        for t in fitted_tables(f"{name} of {LAW} [N m per rad/s]", heads, cells, console.width):
+            console.print(t)
     console.print(
         "x(k) = [Δω_m, Δω_e, ω_m, ω_e]: speed increments over the last sample and speeds of motor and engine; "
         "r(k) = [r_1, r_2] = [ω_ref, ω_ref]: the reference model's speed (eq. (27)) as the set-point of ω_m (r_1) "

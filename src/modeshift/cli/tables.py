@@ -81,6 +81,14 @@ def fitted_tables(title: str, cols: Sequence[Col], rows: Sequence[Sequence[str]]
             used = _EDGE + key_w + _PER_COLUMN
         groups[-1].append(j)
         used += w
+    full = [max(n, len(c.header)) for n, c in zip(needs, cols, strict=True)]
+    width_of: dict[int, int] = {}
+    for idx in groups:  # room left in a table goes to headers that would otherwise wrap
+        spare = width - (_EDGE + key_w + _PER_COLUMN) - sum(needs[j] + _PER_COLUMN for j in idx)
+        for j in idx:
+            extra = max(0, min(spare, full[j] - needs[j]))
+            width_of[j] = needs[j] + extra
+            spare -= extra
     tables = []
     for g, idx in enumerate(groups):
         t = Table(title=Text(title if g == 0 else f"{title} (continued)"), title_justify="left")
@@ -88,7 +96,7 @@ def fitted_tables(title: str, cols: Sequence[Col], rows: Sequence[Sequence[str]]
         for j in idx:
             c = cols[j]
             t.add_column(Text(c.header), justify="right" if c.numeric else "left", overflow="fold",
-                         width=needs[j])
+                         width=width_of[j])
         for r in rows:
             t.add_row(*(Text(r[j]) for j in [0, *idx]))
         tables.append(t)
