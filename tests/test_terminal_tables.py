@@ -85,7 +85,7 @@ def test_bench_command_at_the_terminal_width_keeps_every_number(width):
     assert js.exit_code == 0, js.output
     r = runner.invoke(app, args, env={"COLUMNS": str(width)})
     assert r.exit_code == 0, r.output
-    table = r.output.split("Medians and worst cases")[0]
+    table = "Leaderboard," + r.output.split("Leaderboard,", 1)[1]  # after the progress lines on stderr
     _assert_leaderboard_whole(json.loads(js.output), table, width)
 
 
