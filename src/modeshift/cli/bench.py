@@ -49,30 +49,30 @@ def render_leaderboard(doc: dict[str, Any], console: Any) -> None:
     console : rich.console.Console
         Where to print.
     """
-    from rich.table import Table
-    from rich.text import Text  # names and paths are shown as written, whatever the console's markup
+    from .tables import Col, print_fitted
 
     rows = doc["leaderboard"]
-    t = Table(title=Text(f"Leaderboard, {doc['suite']} ({doc['cases']} cases; gains: {doc['tuned']})"))
-    for c, right in (("entry", False), ("lock-up", True), ("not ok", False), ("jerk med", True),
-                     ("jerk worst", True), ("<10", True), ("<17.64", True), ("W_sl med J", True),
-                     ("W_sl worst J", True), ("hole med N·m·s", True), ("VDV med", True), ("lock med s", True),
-                     ("viol. b/r/s/e", True), ("stalls", True), ("QP fb", True)):
-        t.add_column(c, justify="right" if right else "left",
-                     no_wrap=c in ("entry", "lock-up", "not ok", "viol. b/r/s/e"))
+    cols = [Col("entry", numeric=False), Col("lock-up"), Col("not ok", numeric=False), Col("jerk med m/s^3"),
+            Col("jerk worst m/s^3"), Col("<10"), Col("<17.64"), Col("W_sl med J"), Col("W_sl worst J"),
+            Col("hole med N·m·s"), Col("VDV med m/s^1.75"), Col("lock med s"), Col("viol. b/r/s/e"),
+            Col("stalls"), Col("QP fb")]
+    cells = []
     for r in rows:
         not_ok = ", ".join(f"{k} {v}" for k, v in r["not_ok"].items()) or "-"
-        t.add_row(Text(r["name"]), f"{r['ok']}/{r['cases']}", Text(not_ok), _fmt(r["jerk_median_m_s3"]),
-                  _fmt(r["jerk_worst_m_s3"]), _pct(r["share_jerk_under_10"]), _pct(r["share_jerk_under_17_64"]),
-                  _fmt(r["wsl_median_J"], 3), _fmt(r["wsl_worst_J"], 3), _fmt(r["torque_hole_median_Nms"]),
-                  _fmt(r["vdv_median_m_s175"], 3), _fmt(r["lock_time_median_s"], 3),
-                  f"{r['bound_violations']}/{r['rate_violations']}/{r['clutch_against_slip']}/"
-                  f"{r['envelope_violations']}", str(r["stalls"]),
-                  "-" if r["qp_fallbacks"] is None else str(r["qp_fallbacks"]))
-    console.print(t)
-    console.print("Medians and worst cases over the ok cases; the shares under 10 and 17.64 m/s^3 over all cases; "
-                  "a case not ok is counted under 'not ok', never as a number. viol.: command samples outside the "
-                  "bounds / over the rate bounds / against the slip / outside the vehicle's rated envelope.",
+        cells.append([r["name"], f"{r['ok']}/{r['cases']}", not_ok, _fmt(r["jerk_median_m_s3"]),
+                      _fmt(r["jerk_worst_m_s3"]), _pct(r["share_jerk_under_10"]), _pct(r["share_jerk_under_17_64"]),
+                      _fmt(r["wsl_median_J"], 3), _fmt(r["wsl_worst_J"], 3), _fmt(r["torque_hole_median_Nms"]),
+                      _fmt(r["vdv_median_m_s175"], 3), _fmt(r["lock_time_median_s"], 3),
+                      f"{r['bound_violations']}/{r['rate_violations']}/{r['clutch_against_slip']}/"
+                      f"{r['envelope_violations']}", str(r["stalls"]),
+                      "-" if r["qp_fallbacks"] is None else str(r["qp_fallbacks"])])
+    print_fitted(console, f"Leaderboard, {doc['suite']} ({doc['cases']} cases; gains: {doc['tuned']})", cols,
+                 cells)
+    console.print("Medians and worst cases over the ok cases; <10, <17.64: the shares of all cases with |jerk| under "
+                  "10 and 17.64 m/s^3; a case not ok is counted under 'not ok', never as a number. W_sl: clutch "
+                  "friction work; hole: torque hole; VDV: vibration dose value; lock: lock-up time; viol. b/r/s/e: "
+                  "command samples outside the bounds / over the rate bounds / against the slip / outside the "
+                  "vehicle's rated envelope; QP fb: QP solver fallbacks.",
                   highlight=False, markup=False)
     console.print("Worst cases (largest |jerk|, largest W_sl), each reproduced by its command:", highlight=False,
                   markup=False)
@@ -158,6 +158,10 @@ def bench_command(
             err_console.print(f"{run.entry.name}: {len(run.cases)} cases in {run.wall_time_s:.2f} s",
                               highlight=False, markup=False)
 
+    if fmt == "table":
+        err_console.print("compiling the closed loops, or loading them compiled (the first run of an installation "
+                          "compiles, a minute or more; later runs load them in seconds) ...", highlight=False,
+                          markup=False)
     result = run_bench(s, entries, families=fams, tuned_source=source, progress=progress)
     result.meta["command"] = command
     doc = result.to_dict()
@@ -165,8 +169,9 @@ def bench_command(
         typer.echo(dump_json(doc))
     else:
         render_leaderboard(doc, con)
-        con.print(f"{len(entries)} entries x {doc['cases']} cases of {s.version} in {result.wall_time_s:.1f} s",
-                  highlight=False)
+        con.print(f"{len(entries)} entries x {doc['cases']} cases of {s.version} in {result.wall_time_s:.1f} s, of "
+                  f"which {result.warm_up_s:.1f} s compiling or loading the compiled closed loops before any entry "
+                  "was timed", highlight=False)
     if out is not None:
         from ..report.bench import write_bench_outputs
 

@@ -20,7 +20,7 @@ from ..metrics import METRIC_KEYS
 from ..scenario import Scenario, field_specs
 from .figures import CONTROLLER_LABELS, FigureFile
 
-__all__ = ["write_html", "METRIC_LABELS"]
+__all__ = ["write_html", "METRIC_LABELS", "value_text", "cmd_html", "CSS"]
 
 METRIC_LABELS: dict[str, str] = {
     "transition_duration_s": "Mode transition duration (s)",
@@ -44,8 +44,34 @@ th,td{border:1px solid #ccc;padding:.25em .6em;text-align:right}th{background:#f
 td.l,th.l{text-align:left}tr.fail td{background:#fff1f0}td.ok{color:#16702e}td.bad{color:#b3261e;font-weight:bold}
 figure{margin:1.5em 0;text-align:center}figure img{max-width:100%;border:1px solid #ddd}
 figcaption{font-size:.9em;color:#444}code,pre{background:#f6f6f6;padding:.1em .3em;font-size:.9em}
-.note{color:#555;font-size:.9em}div.wrap{overflow-x:auto}
+.note{color:#555;font-size:.9em}div.wrap{overflow-x:auto;max-width:100%}
+td{white-space:nowrap}td.l{white-space:normal}th{white-space:normal;vertical-align:bottom}
+code.cmd .tok,.num{white-space:nowrap}span.key{font-size:.85em;color:#555}
+img{max-width:100%;height:auto}
 """
+"""Shared by the report, the leaderboard and the cycle pages: numbers never wrap (a cell of digits stays one
+line; a table wider than the page scrolls inside its box), text cells wrap at spaces, a command wraps only
+between its words (``--set`` stays whole)."""
+
+
+def cmd_html(command: str) -> str:
+    """A shell command as HTML that wraps only at its spaces: each word a no-wrap span (copies as typed).
+
+    Parameters
+    ----------
+    command : str
+        The command line.
+
+    Examples
+    --------
+    >>> cmd_html("run --set a=1").split(" ")
+    ['<code', 'class="cmd"><span', 'class="tok">run</span>', '<span', 'class="tok">--set</span>', '<span', \
+'class="tok">a=1</span></code>']
+    """
+    return '<code class="cmd">' + " ".join(f'<span class="tok">{_e(w)}</span>' for w in command.split(" ")) + "</code>"
+
+
+CSS = _CSS
 
 
 def _e(s: Any) -> str:
@@ -181,16 +207,57 @@ def _provenance_html(sc: Scenario) -> str:
     for _o, key, kind, why in sorted(items):
         if key not in flat:
             continue
-        unit = specs[key].unit
+        spec = specs[key]
         reason = why.split(":", 1)[1].strip() if ":" in why else why
         rows.append(
-            [f"<code>{_e(key)}</code>", _e(kind), f"{_e(flat[key])} {_e(unit)}", f'<td class="l">{_e(reason)}</td>']
+            [f"{_e(spec.doc)} <span class='key'><code>{_e(key)}</code></span>", _e(kind),
+             f'<td class="num">{_e(value_text(spec, flat[key]))}</td>', f'<td class="l">{_e(reason)}</td>']
         )
     missing = [k for k in flat if k not in sc.provenance]
     note = ""
     if missing:
         note = f'<p class="note">No recorded source for: {", ".join(_e(k) for k in missing)}.</p>'
-    return _table(["value", "source", "value used", "reason"], rows, attrs=' id="provenance"', left=2) + note
+    return _table(["quantity", "source", "value used", "reason"], rows, attrs=' id="provenance"', left=2) + note
+
+
+_NO_UNIT = ("", "-", "1")
+
+
+def value_text(spec: Any, value: Any) -> str:
+    """A scenario value as a reader reads it: switches as on/off, choices as named, counts in words.
+
+    Parameters
+    ----------
+    spec : FieldSpec
+        The value's field (unit, kind).
+    value : object
+        The value.
+
+    Returns
+    -------
+    str
+        ``"on"``, ``"held"``, ``"1 sample"``, ``"2300 kg"``, ``"0.015"`` (no unit for a ratio).
+
+    Examples
+    --------
+    >>> from modeshift.scenario import field_specs
+    >>> s = field_specs()
+    >>> value_text(s["actuators.limits"], False), value_text(s["actuators.engine_delay_samples"], 1)
+    ('off', '1 sample')
+    >>> value_text(s["vehicle.mass_kg"], 2300.0), value_text(s["road.f_r"], 0.015)
+    ('2300 kg', '0.015')
+    """
+    if spec.boolean or isinstance(value, bool):
+        return "on" if value else "off"
+    if spec.choices is not None or isinstance(value, str):
+        return str(value)
+    num = f"{value:g}" if isinstance(value, float) else str(value)
+    unit = spec.unit
+    if unit in _NO_UNIT:
+        return num
+    if unit == "samples" and value == 1:
+        unit = "sample"
+    return f"{num} {unit}"
 
 
 def write_html(
@@ -235,7 +302,7 @@ def write_html(
         f"<style>{_CSS}</style></head><body>",
         "<h1>Reproduction of section 4 of Sun et al., “A Novel Torque Coordination Control Strategy of a "
         "Single-Shaft Parallel HEV Based on MPC” (Mathematical Problems in Engineering 2015, article 960678)</h1>",
-        f"<p>Made by <code>{_e(command)}</code> in {wall_time_s:.1f} s. "
+        f"<p>Made by {cmd_html(command)} in {wall_time_s:.1f} s. "
         "Every number below is computed by this run; the paper's numbers are shown beside them where the paper "
         "states them (Table 1). The paper's text states no numbers for the studies of sections 4.2 and 4.3; "
         "the values shown for them are computed here.</p>",
