@@ -19,7 +19,11 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Mode", "ClutchPhase", "Measurement", "Command", "Observation", "StepInfo"]
+from .errors import InputError
+from .validate import check_array, check_type
+
+__all__ = ["Mode", "ClutchPhase", "Measurement", "Command", "Observation", "StepInfo", "check_command",
+           "check_measurement"]
 
 
 class Mode(IntEnum):
@@ -135,3 +139,83 @@ class Observation:
     """What happened inside the sample just integrated (None after ``reset``)."""
     extra: dict[str, Any] = field(default_factory=dict)
     """True state for logging and tests (``omega_m_rad_s``, ``omega_e_rad_s``, ``v_m_s``, ``phase``)."""
+
+
+_PER_SCENARIO = "one entry per scenario of the batch"
+
+
+def check_command(command: Any, n: int, name: str = "command") -> Command:
+    """``command`` checked for a batch of ``n``, with every array as the compiled code reads it.
+
+    Every field must have shape ``(n,)`` exactly (no broadcasting): ``T_m_Nm``, ``T_c_Nm``,
+    ``T_e_Nm`` and ``omega_ref_rad_s`` of real numbers, ``engine_on`` of booleans, ``mode``
+    of whole numbers 1 to 7 (:class:`Mode`); ``lockup`` is None or exactly three such
+    real arrays.  Non-finite torques pass: the plant ends the scenarios they reach
+    (``terminated``; the closed loop reports ``failed: ...``).
+
+    Parameters
+    ----------
+    command : Command
+        What a strategy returned, or what is given to :meth:`~modeshift.plant.Plant.step`.
+    n : int
+        The batch size.
+    name : str
+        How the message names the command (``strategy.step(...)``, ``command``).
+
+    Returns
+    -------
+    Command
+        The same values as C-contiguous ``float64``/``bool``/``int64`` arrays.
+
+    Raises
+    ------
+    InputError
+        One line naming the field, what it got and what is allowed.
+    """
+    check_type(command, name, Command, "a modeshift.signals.Command")
+    f = {k: check_array(getattr(command, k), f"{name}.{k}", shape=(n,), what=_PER_SCENARIO)
+         for k in ("T_m_Nm", "T_c_Nm", "T_e_Nm", "omega_ref_rad_s")}
+    on = check_array(command.engine_on, f"{name}.engine_on", shape=(n,), kind="bool", what=_PER_SCENARIO)
+    mode = check_array(command.mode, f"{name}.mode", shape=(n,), kind="int", lo=min(Mode), hi=max(Mode),
+                       what=_PER_SCENARIO)
+    lk = command.lockup
+    if lk is not None:
+        if not isinstance(lk, (tuple, list)) or len(lk) != 3:
+            got = f"a {type(lk).__name__}" + (f" of {len(lk)} entries" if isinstance(lk, (tuple, list)) else "")
+            raise InputError(f"{name}.lockup: got {got}; allowed: None or a tuple of 3 arrays (T_m, T_c, T_e) "
+                             f"of shape ({n},)", field=f"{name}.lockup")
+        lk = tuple(check_array(a, f"{name}.lockup[{i}]", shape=(n,), what=_PER_SCENARIO) for i, a in enumerate(lk))
+    return Command(f["T_m_Nm"], f["T_c_Nm"], f["T_e_Nm"], on, mode, f["omega_ref_rad_s"], lockup=lk)
+
+
+def check_measurement(meas: Any, n: int, name: str = "measurement") -> Measurement:
+    """``meas`` checked for a batch of ``n``: a finite time and arrays of real numbers of shape ``(n,)``.
+
+    A non-finite reading is not refused (the closed loop still reads the sensors of a
+    scenario that has failed); the strategy's commands for it are then non-finite too,
+    which the plant and the closed loop report as such.
+
+    Parameters
+    ----------
+    meas : Measurement
+        What is given to a strategy's ``step``.
+    n : int
+        The batch size.
+    name : str
+        How the message names it.
+
+    Returns
+    -------
+    Measurement
+        The same values as C-contiguous ``float64`` arrays.
+
+    Raises
+    ------
+    InputError
+        One line naming the field, what it got and what is allowed.
+    """
+    check_type(meas, name, Measurement, "a modeshift.signals.Measurement")
+    t = check_array(meas.t_s, f"{name}.t_s", shape=(), finite=True)
+    a = [check_array(getattr(meas, k), f"{name}.{k}", shape=(n,), what=_PER_SCENARIO)
+         for k in ("omega_m_rad_s", "omega_e_rad_s", "T_dem_Nm")]
+    return Measurement(float(t), *a)

@@ -16,7 +16,8 @@ from collections.abc import Callable
 import numpy as np
 
 from ..scenario import ScenarioBatch
-from ..signals import Command, Measurement
+from ..signals import Command, Measurement, check_measurement
+from ..validate import check_int, check_type
 from . import layout as C
 from .limiter import pack_bounds
 from .observer import DisturbanceObserver, pack_observer
@@ -48,6 +49,8 @@ class Strategy:
     """
 
     def __init__(self, name: str, batch: ScenarioBatch, spec: StrategySpec):
+        check_type(batch, "batch", ScenarioBatch, "a modeshift.scenario.ScenarioBatch")
+        batch.check()
         self.name = name
         self.batch = batch
         self.spec = spec
@@ -75,8 +78,10 @@ class Strategy:
         Parameters
         ----------
         seed : int, optional
-            Accepted for the Gymnasium contract; every built-in strategy is deterministic.
+            Accepted for the Gymnasium contract; every built-in strategy is deterministic
+            (None or an integer from 0 to 2**31 - 1).
         """
+        check_int(seed, "seed", lo=0, hi=2**31 - 1, none_ok=True)
         self.state = np.zeros((self.batch.size, C.N_SS))
         self.work = np.zeros((self.batch.size, C.N_WORK))
         self.law_state, self.law_int = self.law.new_state()
@@ -88,19 +93,24 @@ class Strategy:
         Parameters
         ----------
         meas : Measurement
-            Time, measured speeds and driver demand at the start of the sample.
+            Time, measured speeds and driver demand at the start of the sample: a finite
+            time and real arrays of shape ``(B,)`` (:func:`~modeshift.signals.check_measurement`).
 
         Returns
         -------
         Command
+
+        Raises
+        ------
+        InputError
+            A measurement of the wrong shape or kind, or a non-finite time (one line naming the field).
         """
         n = self.batch.size
+        meas = check_measurement(meas, n, "measurement")
         cmd = np.empty((n, C.N_CMD))
         strategy_batch_step(self.law_id, self.est_kind, self.lim_kind, self.params, self.state, self.law.params,
-                            self.law_state, self.law_int, float(meas.t_s),
-                            np.ascontiguousarray(meas.omega_m_rad_s, dtype=float),
-                            np.ascontiguousarray(meas.omega_e_rad_s, dtype=float),
-                            np.ascontiguousarray(meas.T_dem_Nm, dtype=float), cmd, self.work)
+                            self.law_state, self.law_int, meas.t_s, meas.omega_m_rad_s, meas.omega_e_rad_s,
+                            meas.T_dem_Nm, cmd, self.work)
         return command_from_rows(cmd)
 
     @property
@@ -169,8 +179,9 @@ def make_strategy(name: str, batch: ScenarioBatch) -> Strategy:
     ValueError
         Unknown name (the message lists the allowed ones).
     """
+    check_type(batch, "batch", ScenarioBatch, "a modeshift.scenario.ScenarioBatch")
     try:
         factory = STRATEGIES[name]
-    except KeyError:
+    except (KeyError, TypeError):
         raise ValueError(f"controller: got {name!r}; allowed: {', '.join(STRATEGIES)}") from None
     return factory(batch)

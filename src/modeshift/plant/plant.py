@@ -13,8 +13,11 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from ..errors import InputError
 from ..scenario import ScenarioBatch
-from ..signals import Command, Mode, Observation, StepInfo
+from ..scenario import limits as LIM
+from ..signals import Command, Mode, Observation, StepInfo, check_command
+from ..validate import check_int, check_type
 from . import layout as L
 from .kernels import sensor_reading, vehicle_speed
 from .step import plant_reset, plant_step
@@ -78,6 +81,15 @@ class Plant:
 
     Notes
     -----
+    What it is given is checked before any compiled code sees it (:mod:`modeshift.validate`),
+    and bad input raises :class:`~modeshift.errors.InputError` with one line naming the
+    argument: ``batch`` must be a :class:`~modeshift.scenario.ScenarioBatch`; every array of a
+    command must have shape ``(B,)`` exactly (:func:`~modeshift.signals.check_command`; no
+    broadcasting); ``seed`` an integer from 0 to 2**31 - 1; and :meth:`step`, :meth:`hold` and
+    :attr:`true` need a :meth:`reset` first.  A non-finite torque is not refused: it ends
+    the scenarios it reaches (``terminated``).
+
+
     The plant starts at ``sim.v0_kmh`` with the clutch open and the engine idling if
     ``sim.engine_idle_at_start``; otherwise the engine is off (``w_e = 0``) until a
     command requests it, when the ISG brings it to idle at once (the paper gives the
@@ -98,6 +110,9 @@ class Plant:
     """
 
     def __init__(self, batch: ScenarioBatch, energies: bool = True):
+        check_type(batch, "batch", ScenarioBatch, "a modeshift.scenario.ScenarioBatch")
+        check_type(energies, "energies", (bool, np.bool_), "True or False")
+        batch.check()
         self.batch = batch
         self.params = L.plant_parameters(batch)
         self.h = float(batch["sim.sample_time_s"])
@@ -105,8 +120,10 @@ class Plant:
         self.state = np.zeros((batch.size, L.N_STATE))
         self._work = np.zeros((batch.size, L.N_WORK))
         self.seed = int(batch["sensors.seed"])
-        self._t = 0.0
         self._k = 0
+        self._ready = False
+        self._limits = LIM.physical_limits(batch)
+        self._gone = np.zeros(batch.size, dtype=bool)
 
     @property
     def compliant(self) -> bool:
@@ -126,14 +143,23 @@ class Plant:
         -------
         Observation
         """
-        self.seed = int(self.batch["sensors.seed"]) if seed is None else int(seed)
+        seed = check_int(seed, "seed", lo=0, hi=2**31 - 1, none_ok=True)
+        self.seed = int(self.batch["sensors.seed"]) if seed is None else seed
         _batch_reset(self.params, self.state)
         self._k = 0
+        self._ready = True
+        self._gone[:] = False
         return self._observe(None)
+
+    def _require_reset(self, what: str) -> None:
+        if not self._ready:
+            raise InputError(f"Plant.{what}: called before reset(); allowed: after Plant.reset(seed), which sets "
+                             "the initial state", field=f"Plant.{what}")
 
     @property
     def true(self) -> PlantTruth:
-        """The true state now (:class:`PlantTruth`)."""
+        """The true state now (:class:`PlantTruth`; after :meth:`reset`)."""
+        self._require_reset("true")
         n = self.batch.size
         ym, ye, v = np.empty(n), np.empty(n), np.empty(n)
         _batch_read(self.params, self.state, self.seed, ym, ye, v)
@@ -146,7 +172,11 @@ class Plant:
         ym, ye, v = np.empty(n), np.empty(n), np.empty(n)
         _batch_read(self.params, self.state, self.seed, ym, ye, v)
         s = self.state
-        terminated = ~(np.isfinite(s[:, L.S_WM]) & np.isfinite(s[:, L.S_WE]))
+        lim = self._limits
+        with np.errstate(invalid="ignore"):
+            self._gone |= ((np.abs(s[:, L.S_WM]) > lim[:, LIM.LIM_OMEGA_RAD_S])
+                           | (np.abs(s[:, L.S_WE]) > lim[:, LIM.LIM_OMEGA_RAD_S]) | (np.abs(v) > lim[:, LIM.LIM_V_M_S]))
+        terminated = ~(np.isfinite(s[:, L.S_WM]) & np.isfinite(s[:, L.S_WE])) | self._gone
         extra = {"omega_m_rad_s": s[:, L.S_WM].copy(), "omega_e_rad_s": s[:, L.S_WE].copy(), "v_m_s": v,
                  "phase": s[:, L.S_PH].astype(np.int64), "stalled": s[:, L.S_STALL] != 0.0}
         return Observation(self._k * self.h, ym, ye, terminated, info, extra)
@@ -169,10 +199,9 @@ class Plant:
         StepInfo
         """
         n = self.batch.size
-        cmd = Command(np.asarray(T_m_Nm, dtype=float), np.asarray(T_c_Nm, dtype=float),
-                      np.asarray(T_e_Nm, dtype=float), np.asarray(engine_on, dtype=bool),
-                      np.full(n, int(Mode.SLIP)), np.full(n, np.nan), lockup=lockup)
-        info = self.step(cmd).info
+        cmd = Command(T_m_Nm, T_c_Nm, T_e_Nm, engine_on, np.full(n, int(Mode.SLIP)), np.full(n, np.nan),
+                      lockup=lockup)
+        info = self._step(cmd, "Plant.hold", "hold").info
         assert info is not None
         return info
 
@@ -190,16 +219,31 @@ class Plant:
         Observation
             The next observation; ``info`` says what happened inside the sample, and
             ``terminated`` marks scenarios whose state became non-finite or whose event
-            budget ran out.
+            budget ran out, and (until the next :meth:`reset`) those given an absurd
+            command or whose state overflowed (:mod:`modeshift.scenario.limits`: a torque
+            beyond 100 times the vehicle's torque scale, a shaft or the vehicle beyond its
+            speed limit).
+
+        Raises
+        ------
+        InputError
+            Before :meth:`reset`, or a command whose arrays are not of shape ``(B,)``
+            and of their kind (:func:`~modeshift.signals.check_command`).
         """
+        return self._step(command, "command", "step")
+
+    def _step(self, command: Command, name: str, what: str) -> Observation:
+        self._require_reset(what)
         n = self.batch.size
+        command = check_command(command, n, name)
         nan = np.full(n, np.nan)
         lk = command.lockup if command.lockup is not None else (nan, nan, nan)
         out = np.zeros((n, L.N_OUT))
-        f = np.ascontiguousarray
-        _batch_step(self.params, self.state, f(command.T_m_Nm, float), f(command.T_c_Nm, float),
-                    f(command.T_e_Nm, float), f(command.engine_on, np.bool_), f(lk[0], float), f(lk[1], float),
-                    f(lk[2], float), self.h, self.energies, out, self._work)
+        with np.errstate(invalid="ignore"):
+            torques = np.stack([command.T_m_Nm, command.T_c_Nm, command.T_e_Nm, *lk])
+            self._gone |= np.any(np.abs(torques) > self._limits[:, LIM.LIM_T_NM], axis=0)
+        _batch_step(self.params, self.state, command.T_m_Nm, command.T_c_Nm, command.T_e_Nm, command.engine_on,
+                    lk[0], lk[1], lk[2], self.h, self.energies, out, self._work)
         self._k += 1
         info = StepInfo(
             T_m_Nm=out[:, L.O_TM], T_e_Nm=out[:, L.O_TE], T_c_Nm=out[:, L.O_TC], W_fric_J=out[:, L.O_WF],

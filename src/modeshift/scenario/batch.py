@@ -8,8 +8,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import ScenarioError
-from .fields import SPECS, known_keys_hint
-from .model import CROSS_CHECKS, Scenario, derived_constants
+from ..validate import check_array
+from .fields import SPECS, known_keys_hint, show_value
+from .model import CROSS_CHECKS, Scenario, _structural_checks, derived_constants
 
 __all__ = ["ScenarioBatch"]
 
@@ -27,17 +28,86 @@ class ScenarioBatch:
         Dotted name to the common value of each structural field.
     names : list of str
         Scenario names, one per element.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the value: a key missing or unknown, an array not of shape
+        ``(len(names),)`` or not of real numbers, a value outside its allowed range, a
+        rule between two values broken (the same checks as a single scenario's).
+
+    Notes
+    -----
+    :meth:`from_scenarios` and :meth:`broadcast` build batches of values they have
+    already checked; a batch built directly is checked in full, and every run
+    (:class:`~modeshift.plant.Plant`, :func:`~modeshift.simulate.simulate_batch`) checks its
+    shapes again (:meth:`check`) before compiled code reads them.
     """
 
-    def __init__(self, values: Mapping[str, np.ndarray], structural: Mapping[str, Any], names: list[str]):
-        self.values = dict(values)
-        self.structural = dict(structural)
+    def __init__(self, values: Mapping[str, np.ndarray], structural: Mapping[str, Any], names: list[str], *,
+                 _checked: bool = False):
+        if not isinstance(values, Mapping) or not isinstance(structural, Mapping):
+            raise ScenarioError("values, structural: allowed: mappings of dotted names to values", field="values")
+        if isinstance(names, (str, bytes)) or not all(isinstance(n, str) for n in names):
+            raise ScenarioError("names: allowed: a list of scenario names (str), one per scenario", field="names")
         self.names = list(names)
         self.size = len(self.names)
+        if self.size == 0:
+            raise ScenarioError("names: got an empty list; allowed: at least one scenario", field="names")
+        self.values = {k: check_array(v, k, shape=(self.size,), what="one entry per scenario (len(names))")
+                       for k, v in values.items()}
+        self.structural = dict(structural)
         self._derived: dict[str, np.ndarray] | None = None
+        if not _checked:
+            self._check_values()
+        self.check()
+
+    def _check_values(self) -> None:
+        numeric = {k for k, sp in SPECS.items() if not (sp.structural or sp.choices is not None or sp.boolean)}
+        for k in list(self.values) + list(self.structural):
+            if k not in SPECS:
+                raise ScenarioError(f"{k}: unknown value; allowed: {known_keys_hint(k)}", field=k)
+        for k in self.values:
+            if k not in numeric:
+                raise ScenarioError(f"{k}: a structural value, given as an array; allowed: in structural, one "
+                                    "value for the whole batch", field=k)
+        for k in SPECS:
+            where = self.values if k in numeric else self.structural
+            if k not in where:
+                raise ScenarioError(f"{k}: missing; allowed: every value of a scenario, the numeric ones in "
+                                    "values, the others in structural", field=k)
+        for k, v in self.structural.items():
+            self.structural[k] = SPECS[k].check(v)
+        _structural_checks(self.structural)
         for k, v in self.values.items():
-            if v.shape != (self.size,):
-                raise ValueError(f"{k}: shape {v.shape}, expected ({self.size},)")
+            bad = SPECS[k].bad_mask(v)
+            if bad.any():
+                j = int(np.flatnonzero(bad)[0])
+                raise ScenarioError(f"{k}: got {show_value(float(v[j]))} at [{j}]; allowed: "
+                                    f"{SPECS[k].allowed_text()}", field=k)
+        for cc in CROSS_CHECKS:
+            bad = np.asarray(cc.bad(self.values), dtype=bool)
+            if bad.any():
+                j = int(np.flatnonzero(bad)[0])
+                raise ScenarioError(cc.message({k: float(self.values[k][j]) for k in (cc.key, cc.other)}),
+                                    field=cc.key)
+
+    def check(self) -> None:
+        """Check the batch's shapes again (cheap): every array of shape ``(size,)`` and ``float64``.
+
+        Raises
+        ------
+        ScenarioError
+            One line naming the array (a batch whose arrays were replaced after it was made).
+        """
+        if self.size != len(self.names):
+            raise ScenarioError(f"names: got {len(self.names)} names for a batch of {self.size}; allowed: one "
+                                "per scenario", field="names")
+        for k, v in self.values.items():
+            if not isinstance(v, np.ndarray) or v.shape != (self.size,) or v.dtype != np.float64:
+                raise ScenarioError(f"{k}: got {show_value(v) if not isinstance(v, np.ndarray) else v.shape}; "
+                                    f"allowed: a float64 array of shape ({self.size},), one entry per scenario",
+                                    field=k)
 
     def __getitem__(self, key: str) -> Any:
         if key in self.values:
@@ -81,7 +151,7 @@ class ScenarioBatch:
                 structural[key] = col[0]
             else:
                 values[key] = np.asarray(col, dtype=float)
-        return cls(values, structural, [s.name for s in scs])
+        return cls(values, structural, [s.name for s in scs], _checked=True)
 
     @classmethod
     def broadcast(cls, base: Scenario, columns: Mapping[str, np.ndarray]) -> tuple[ScenarioBatch, list[str | None]]:
@@ -143,4 +213,4 @@ class ScenarioBatch:
         if bad_any.any():
             for key in values:
                 values[key] = np.where(bad_any, float(flat[key]) if key in flat else values[key], values[key])
-        return cls(values, structural, [base.name] * n), errors
+        return cls(values, structural, [base.name] * n, _checked=True), errors

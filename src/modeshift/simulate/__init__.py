@@ -18,12 +18,15 @@ from ..control import layout as C
 from ..control.constrained_mpc import ConstrainedMPCLaw
 from ..control.limiter import pack_bounds
 from ..control.pycall import PythonCallbacks
-from ..errors import SimulationError
+from ..errors import InputError, SimulationError
 from ..metrics import COMFORT_POST_LOCK_S, EXTENDED_KEYS, METRIC_KEYS
 from ..metrics import stream as MS
 from ..metrics.iso2631 import wd_sos
 from ..plant import layout as PL
 from ..scenario import Scenario, ScenarioBatch
+from ..scenario.limits import physical_limits
+from ..signals import Measurement, check_command
+from ..validate import check_array, check_int, check_type
 from . import loop
 from .results import (
     INCOMPLETE_STATUSES,
@@ -60,6 +63,8 @@ def demand_torque(batch: ScenarioBatch, t_s: float) -> np.ndarray:
     -------
     ndarray, shape (B,)
     """
+    check_type(batch, "batch", ScenarioBatch, "a modeshift.scenario.ScenarioBatch")
+    t_s = float(check_array(t_s, "t_s", shape=(), finite=True))
     v = batch.values
     return np.minimum(v["driver.T_dem0_Nm"] + v["driver.demand_rate_Nm_s"] * t_s, v["driver.T_dem_max_Nm"])
 
@@ -70,39 +75,64 @@ def _horizon(batch: ScenarioBatch) -> tuple[float, int]:
 
 
 class _PythonStrategy:
-    """Adapter: a strategy object written in Python, stepped from the compiled loop once per sample."""
+    """Adapter: a strategy object written in Python, stepped from the compiled loop once per sample.
+
+    Its command is checked (:func:`~modeshift.signals.check_command`) before a single
+    entry reaches the compiled loop, and every column of the command rows is written
+    each sample: a command of the wrong type, shape or kind raises :class:`InputError`
+    naming the field (a defect of the strategy, for the whole batch).
+    """
 
     def __init__(self, strategy: Any):
         self.strategy = strategy
+        self.name = f"{type(strategy).__name__}.step(...)"
 
     def __call__(self, t: float, ym: np.ndarray, ye: np.ndarray, Td: np.ndarray, cmd: np.ndarray) -> None:
-        from ..signals import Measurement
-
-        c = self.strategy.step(Measurement(float(t), ym.copy(), ye.copy(), Td.copy()))
         n = ym.shape[0]
+        c = check_command(self.strategy.step(Measurement(float(t), ym.copy(), ye.copy(), Td.copy())), n, self.name)
         cmd[:, C.C_TM] = c.T_m_Nm
         cmd[:, C.C_TC] = c.T_c_Nm
         cmd[:, C.C_TE] = c.T_e_Nm
-        cmd[:, C.C_ENG] = np.asarray(c.engine_on, dtype=bool)
+        cmd[:, C.C_ENG] = c.engine_on
         cmd[:, C.C_MODE] = c.mode
         cmd[:, C.C_WREF] = c.omega_ref_rad_s
         if c.lockup is None:
             cmd[:, C.C_LKM: C.C_LKE + 1] = np.nan
         else:
             for i, a in enumerate(c.lockup):
-                cmd[:, C.C_LKM + i] = np.broadcast_to(np.asarray(a, dtype=float), (n,))
+                cmd[:, C.C_LKM + i] = a
+
+
+def _check_run(batch: Any, controller: Any, strategy: Any, seed: Any) -> int | None:
+    """The arguments of a run, checked before any compiled code sees them; returns the seed."""
+    check_type(batch, "batch", ScenarioBatch, "a modeshift.scenario.ScenarioBatch")
+    batch.check()
+    seed = check_int(seed, "seed", lo=0, hi=2**31 - 1, none_ok=True)
+    if strategy is None:
+        check_type(controller, "controller", str, "a strategy name (modeshift.control.STRATEGIES)")
+    elif isinstance(strategy, Strategy):
+        if strategy.batch.size != batch.size:
+            raise InputError(f"strategy: built for a batch of {strategy.batch.size}; allowed: a strategy built for "
+                             f"this batch of {batch.size} (make_strategy(name, batch))", field="strategy")
+    elif not (callable(getattr(strategy, "reset", None)) and callable(getattr(strategy, "step", None))):
+        raise InputError(f"strategy: got a {type(strategy).__name__}; allowed: a modeshift.control.Strategy or an "
+                         "object with reset(seed) and step(Measurement) -> Command", field="strategy")
+    return seed
 
 
 def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, energies: bool,
          seed: int | None) -> tuple[str, np.ndarray | None, np.ndarray | None, dict[str, np.ndarray],
                                     dict[str, np.ndarray], list[str], np.ndarray]:
+    seed = _check_run(batch, controller, strategy, seed)
     Ts, N = _horizon(batch)
     B = batch.size
     PP = PL.plant_parameters(batch)
     PS = np.zeros((B, PL.N_STATE))
     v = batch.values
-    DRV = np.ascontiguousarray(np.stack([v["driver.T_dem0_Nm"], v["driver.demand_rate_Nm_s"],
-                                         v["driver.T_dem_max_Nm"]], axis=1))
+    DRV = np.ascontiguousarray(np.concatenate([np.stack([v["driver.T_dem0_Nm"], v["driver.demand_rate_Nm_s"],
+                                                         v["driver.T_dem_max_Nm"]], axis=1),
+                                               physical_limits(batch)], axis=1))
+    assert DRV.shape[1] == loop.N_DRV
     seed_ = int(batch["sensors.seed"]) if seed is None else int(seed)
     nrec = loop.N_REC_ENERGY if energies else loop.N_REC
     REC = np.full((B, nrec, N), np.nan) if record else np.zeros((1, nrec, 1))
@@ -179,11 +209,23 @@ def simulate_batch(batch: ScenarioBatch, controller: str = "paper-mpc", strategy
     Returns
     -------
     BatchResult
-        A scenario whose state or command became non-finite, or whose event budget ran
-        out, has that status and NaN metrics; it does not stop the others.
+        A scenario whose command became non-finite or absurd, whose state became
+        non-finite or overflowed, or whose event budget ran out, has that status
+        (``failed: ...``, ``event_budget``) and NaN metrics; it does not stop the others.
+
+    Raises
+    ------
+    InputError
+        Before anything runs: ``batch`` not a :class:`~modeshift.scenario.ScenarioBatch`
+        (or with arrays not of shape ``(B,)``), an unknown ``controller``, a ``strategy``
+        built for another batch size or without ``reset``/``step``, a ``seed`` outside 0 to
+        2**31 - 1; while it runs: a Python strategy's :class:`~modeshift.signals.Command`
+        with a field not of shape ``(B,)`` or not of its kind
+        (:func:`~modeshift.signals.check_command`), one line naming the field.
     """
+    check_type(energies, "energies", (bool, np.bool_), "True or False")
+    name, rec, rec1, metrics, ext, status, fail_t = _run(batch, controller, strategy, True, bool(energies), seed)
     Ts, N = _horizon(batch)
-    name, rec, rec1, metrics, ext, status, fail_t = _run(batch, controller, strategy, True, energies, seed)
     return BatchResult(name, np.arange(N) * Ts, rec, rec1, metrics, ext, status, fail_t, {"Ts": Ts})
 
 
@@ -209,6 +251,11 @@ def simulate_metrics(batch: ScenarioBatch, controller: str = "paper-mpc", strate
     Returns
     -------
     MetricsResult
+
+    Raises
+    ------
+    InputError
+        As :func:`simulate_batch`.
     """
     name, _, _, metrics, ext, status, _ = _run(batch, controller, strategy, False, False, seed)
     return MetricsResult(name, metrics, status, ext)
@@ -245,6 +292,7 @@ def simulate(scenario: Scenario, controller: str = "paper-mpc", *, raise_on_fail
     >>> list(res.trajectory.columns)[:3]
     ['t_s', 'mode', 'omega_m_rad_s']
     """
+    check_type(scenario, "scenario", Scenario, "a modeshift.Scenario (modeshift.load_scenario)")
     batch = ScenarioBatch.from_scenarios([scenario])
     br = simulate_batch(batch, controller, energies=True, seed=seed)
     if raise_on_failure and (br.status[0].startswith("failed") or br.status[0] == "event_budget"):

@@ -13,8 +13,11 @@ Per sample ``k`` of scenario ``j`` (``t = k T_s``):
 1. :func:`sense`: the driver's demand ``T_dem = min(T_dem0 + rate t, T_dem_max)`` and
    what the speed sensors read;
 2. the strategy's command (compiled, or from Python);
-3. :func:`advance`: the command checks, the plant over the sample (exact ZOH), the
-   failure checks, the acceleration ``(v_{k+1} - v_k)/T_s`` and the metrics
+3. :func:`advance`: the command checks (non-finite: ``failed: non-finite command``;
+   beyond the physical limits of :mod:`modeshift.scenario.limits`: ``failed: absurd
+   command``), the plant over the sample (exact ZOH), the failure checks (event budget;
+   non-finite state or energies: ``failed: non-finite state``; a shaft or the vehicle
+   beyond the limits: ``failed: state overflow``), the acceleration ``(v_{k+1} - v_k)/T_s`` and the metrics
    accumulator, and the trajectory row if one is recorded.
 """
 
@@ -46,10 +49,11 @@ from ..signals import Mode
 
 __all__ = ["run_compiled", "run_python", "STATUS_NAMES", "N_REC", "N_REC1"]
 
-# outcome codes per scenario
-ST_OK, ST_NO_LOCKUP, ST_ROLLED_BACK, ST_STALLED, ST_EVENT_BUDGET, ST_BAD_COMMAND, ST_BAD_STATE = range(7)
+# outcome codes per scenario (every code from ST_BAD_COMMAND on is a failure, reported with its time)
+(ST_OK, ST_NO_LOCKUP, ST_ROLLED_BACK, ST_STALLED, ST_EVENT_BUDGET, ST_BAD_COMMAND, ST_BAD_STATE, ST_ABSURD_COMMAND,
+ ST_OVERFLOW) = range(9)
 STATUS_NAMES = ("ok", "no_lockup", "rolled_back", "stalled", "event_budget", "failed: non-finite command",
-                "failed: non-finite state")
+                "failed: non-finite state", "failed: absurd command", "failed: state overflow")
 # per-scenario run info
 I_STATUS, I_FAIL_T, I_ROLLED, I_STALLED, I_MIN_V = range(5)
 N_INFO = 5
@@ -63,7 +67,11 @@ N_REC_ENERGY = 15
 R1_WM, R1_WE, R1_V = range(3)
 N_REC1 = 3
 
+# the loop's per-scenario constants DRV: the driver's demand, then the physical limits
+# (modeshift.scenario.limits: largest torque command, shaft speed, vehicle speed)
 _DEMAND_T0, _DEMAND_RATE, _DEMAND_MAX = 0, 1, 2
+D_T_MAX, D_OMEGA_MAX, D_V_MAX = 3, 4, 5
+N_DRV = 6
 _SLIP = int(Mode.SLIP)
 
 
@@ -94,14 +102,34 @@ def start(p, s, ms, info, rec1, record) -> None:
 
 
 @nb.njit(cache=True, _nrt=False)
-def advance(p, s, sp, ms, info, k, t, Ts, ym, ye, Td, cmd, energies, record, rec, rec1, post, post_x, sos,
+def absurd_command(cmd, T_max) -> bool:
+    """True if a torque of the command or an armed lock-up torque exceeds ``T_max`` in magnitude (NaN: unarmed)."""
+    for c in (C.C_TM, C.C_TC, C.C_TE, C.C_LKM, C.C_LKC, C.C_LKE):
+        if abs(cmd[c]) > T_max:  # False for NaN
+            return True
+    return False
+
+
+@nb.njit(cache=True, _nrt=False)
+def overflowed(p, s, omega_max, v_max) -> bool:
+    """True if a shaft or the vehicle is beyond the physical limits (:mod:`modeshift.scenario.limits`)."""
+    return abs(s[L.S_WM]) > omega_max or abs(s[L.S_WE]) > omega_max or abs(vehicle_speed(p, s)) > v_max
+
+
+@nb.njit(cache=True, _nrt=False)
+def advance(p, s, sp, drv, ms, info, k, t, Ts, ym, ye, Td, cmd, energies, record, rec, rec1, post, post_x, sos,
             out, wk, pw) -> bool:  # noqa: C901
     """Apply the command over sample ``k`` and book everything; False once the run cannot go on."""
-    mode = int(cmd[C.C_MODE])
-    if not (math.isfinite(cmd[C.C_TM]) and math.isfinite(cmd[C.C_TC]) and math.isfinite(cmd[C.C_TE])):
+    if not (math.isfinite(cmd[C.C_TM]) and math.isfinite(cmd[C.C_TC]) and math.isfinite(cmd[C.C_TE])
+            and math.isfinite(cmd[C.C_MODE])):
         info[I_STATUS] = ST_BAD_COMMAND
         info[I_FAIL_T] = t
         return False
+    if absurd_command(cmd, drv[D_T_MAX]):
+        info[I_STATUS] = ST_ABSURD_COMMAND
+        info[I_FAIL_T] = t
+        return False
+    mode = int(cmd[C.C_MODE])
     magnitude_bounds(sp, ym, ye, mode == _SLIP, wk, C.W_CLO, C.W_CHI)
     metrics_command(ms, wk, C.W_CLO, C.W_CHI, cmd[C.C_TM], cmd[C.C_TC], cmd[C.C_TE], sp, C.SP_DU, mode, ye - ym,
                     sp[C.SP_DEADBAND], COMMAND_TOL_NM)
@@ -115,6 +143,15 @@ def advance(p, s, sp, ms, info, k, t, Ts, ym, ye, Td, cmd, energies, record, rec
         info[I_FAIL_T] = t + Ts
         return False
     if not (math.isfinite(s[L.S_WM]) and math.isfinite(s[L.S_WE])):
+        info[I_STATUS] = ST_BAD_STATE
+        info[I_FAIL_T] = t + Ts
+        return False
+    if overflowed(p, s, drv[D_OMEGA_MAX], drv[D_V_MAX]):
+        info[I_STATUS] = ST_OVERFLOW
+        info[I_FAIL_T] = t + Ts
+        return False
+    if energies and not (math.isfinite(out[L.O_EM]) and math.isfinite(out[L.O_EE]) and math.isfinite(out[L.O_EV])
+                         and math.isfinite(out[L.O_ER]) and math.isfinite(out[L.O_EISG])):
         info[I_STATUS] = ST_BAD_STATE
         info[I_FAIL_T] = t + Ts
         return False
@@ -181,7 +218,7 @@ def _run_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, DRV, s
         t = k * Ts
         Td, ym, ye = sense(p, s, drv, seed, t)
         strategy_step(law_kind, est_kind, lim_kind, sp, ss, lp, ls, LI, j, t, ym, ye, Td, cmd, wk)
-        if not advance(p, s, sp, ms, info, k, t, Ts, ym, ye, Td, cmd, energies, record, rec, rec1, post, post_x,
+        if not advance(p, s, sp, drv, ms, info, k, t, Ts, ym, ye, Td, cmd, energies, record, rec, rec1, post, post_x,
                        sos, out, wk, pw):
             break
     finish(p, s, ms, info, Ts, RES[j])
@@ -245,7 +282,7 @@ def run_python(handle, SP, PP, PS, DRV, seed, N, Ts, energies, record, post, pos
             dispatch(handle, t, ym, ye, Td, cmd)
         for j in range(B):
             if alive[j]:
-                alive[j] = advance(PP[j], PS[j], SP[j], MS[j], INFO[j], k, t, Ts, ym[j], ye[j], Td[j], cmd[j],
+                alive[j] = advance(PP[j], PS[j], SP[j], DRV[j], MS[j], INFO[j], k, t, Ts, ym[j], ye[j], Td[j], cmd[j],
                                    energies, record, REC[j] if record else REC[0], REC1[j] if record else REC1[0],
                                    post, post_x, sos, out, wk, pw)
     for j in range(B):
@@ -253,4 +290,4 @@ def run_python(handle, SP, PP, PS, DRV, seed, N, Ts, energies, record, post, pos
 
 
 __all__ += ["run_compiled_serial", "N_MSTATE", "N_MRESULT", "N_INFO", "N_REC_ENERGY", "demand", "sense", "advance",
-            "start", "finish"]
+            "start", "finish", "absurd_command", "overflowed", "N_DRV", "D_T_MAX", "D_OMEGA_MAX", "D_V_MAX"]

@@ -28,7 +28,8 @@ STATUS_MEANING = {
     "rolled_back": "the vehicle rolled backwards",
     "stalled": "a running engine fell below actuators.stall_rpm",
     "event_budget": "a sample needed more clutch events than its budget (the clutch chattered); the run stopped",
-    "failed": "the command or the state became non-finite; the run stopped",
+    "failed": "the command or the state became non-finite, or left the vehicle's physical limits (absurd command, "
+              "state overflow: modeshift.scenario.limits); the run stopped",
 }
 """What each run status says (``failed`` is followed by ``: <reason> at t = ... s``)."""
 
