@@ -44,6 +44,11 @@ def describe(value: Any) -> str:
     return f"{'an' if tn[:1].lower() in 'aeiou' else 'a'} {tn}"
 
 
+def _c(arr: np.ndarray, dtype: Any) -> np.ndarray:
+    # np.ascontiguousarray would make a 0-d array 1-d
+    return np.asarray(arr, dtype=dtype, order="C")
+
+
 def _shape_text(shape: tuple[int, ...]) -> str:
     return "(" + ", ".join(str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
 
@@ -112,17 +117,17 @@ def check_array(value: Any, name: str, *, shape: tuple[int, ...], kind: str = "f
     if kind == "float":
         if dk not in "iuf":
             raise InputError(f"{name}: got {got}; allowed: {allowed}", field=name)
-        out = np.ascontiguousarray(arr, dtype=np.float64)
+        out = _c(arr, np.float64)
     elif kind == "bool":
         if dk == "b":
-            out = np.ascontiguousarray(arr, dtype=np.bool_)
+            out = _c(arr, np.bool_)
         elif dk in "iu" and np.all((arr == 0) | (arr == 1)):
-            out = np.ascontiguousarray(arr != 0)
+            out = _c(arr != 0, np.bool_)
         else:
             raise InputError(f"{name}: got {got}; allowed: {allowed}", field=name)
     else:
         if dk in "iu":
-            out = np.ascontiguousarray(arr, dtype=np.int64)
+            out = _c(arr, np.int64)
         elif dk == "f":
             with np.errstate(invalid="ignore"):
                 bad = ~np.isfinite(arr) | (arr != np.round(arr)) | (np.abs(arr) >= 2**62)
@@ -130,7 +135,7 @@ def check_array(value: Any, name: str, *, shape: tuple[int, ...], kind: str = "f
                 idx = tuple(int(i) for i in np.argwhere(bad)[0]) if arr.ndim else ()
                 at = f" at {list(idx)}" if idx else ""
                 raise InputError(f"{name}: got {float(arr[idx])!r}{at}; allowed: {allowed}", field=name)
-            out = np.ascontiguousarray(arr, dtype=np.int64)
+            out = _c(arr, np.int64)
         else:
             raise InputError(f"{name}: got {got}; allowed: {allowed}", field=name)
     if kind == "float" and (finite or lo is not None or hi is not None):
