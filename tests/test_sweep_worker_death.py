@@ -1,13 +1,17 @@
 """A Dask worker SIGKILLed mid-sweep: ``--resume`` ends with one row per scenario, equal to an uninterrupted run.
 
 A separately started ``dask scheduler`` and two ``dask worker`` processes (one process and one thread each) on
-loopback; ``modeshift sweep --scheduler`` runs as a subprocess; once the manifest lists a finished chunk, the worker
-(and its nanny: the whole process group) that is busiest is killed.  Dask may reschedule its tasks on the surviving
-worker (the sweep completes) or report them lost (exit 1, asking for ``--resume``); either way ``--resume`` on the
-surviving cluster must finish the sweep without running a chunk finished before the kill again (not written again:
-same file inode, mtime and size, same manifest record; not computed by the resume: the scheduler's transition log
-shows the resume computing exactly the chunks the interrupted run had not written, each once), and the rows must be
-one per scenario and bit for bit those of an uninterrupted in-process run with the same chunk size.
+loopback; ``modeshift sweep --scheduler`` runs as a subprocess.  Worker ``w1`` is started with a preload
+(``tests/_dask_hold.py``) that holds every chunk it starts until the test releases it, so the test waits on
+conditions, not on time: once the manifest lists a finished chunk (from ``w0``) and ``w1`` has signalled a held
+chunk, ``w1`` (with its nanny: the whole process group) is killed while that chunk is certainly in flight and while
+it holds no finished result.  Dask may reschedule its tasks on the surviving worker (the sweep completes) or report
+them lost (exit 1, asking for ``--resume``); either way ``--resume`` on the surviving cluster must finish the sweep
+without running a chunk finished before the kill again (not written again: same file inode, mtime and size, same
+manifest record; not computed by the resume: the scheduler's transition log shows the resume computing exactly the
+chunks the interrupted run had not written, each once), and the rows must be one per scenario and bit for bit those
+of an uninterrupted in-process run with the same chunk size.  Every wait is bounded by a generous timeout
+(:data:`WAIT_S`), so a loaded machine is slower, not failed.
 """
 
 import json
@@ -30,6 +34,7 @@ from modeshift.sweep import parse_spec, read_rows, run_sweep
 distributed = pytest.importorskip("distributed")
 
 DASK = Path(sys.executable).parent / "dask"
+HOLD_PRELOAD = Path(__file__).resolve().parent / "_dask_hold.py"
 
 SPEC = """
 [set]
@@ -46,6 +51,8 @@ CHUNK = 40
 TOTAL = 3 * 1200
 N_CHUNKS = TOTAL // CHUNK
 POLL_S = 0.02
+WAIT_S = 600.0
+"""Bound of every wait on a condition (the cluster up, a chunk finished, a held chunk, the runs to end), s."""
 
 
 def _free_port() -> int:
@@ -77,8 +84,9 @@ def _stop(p: subprocess.Popen) -> None:
 
 
 @pytest.fixture(params=["reschedule", "lose"])
-def cluster(request):
-    """``(address, {worker name: Popen}, client, mode)``: a scheduler and two workers on loopback, up and registered.
+def cluster(request, tmp_path):
+    """``(address, {worker name: Popen}, client, mode, hold)``: a scheduler and two workers on loopback, up and
+    registered; ``w1`` holds every chunk it starts (``hold``: the folder of its signals, module docstring).
 
     ``reschedule``: Dask's default (a task whose worker died runs elsewhere); ``lose``: the scheduler allows no
     failure (``distributed.scheduler.allowed-failures = 0``), so the dead worker's tasks err with ``KilledWorker``.
@@ -95,11 +103,15 @@ def cluster(request):
     try:
         failures = {"lose": {"DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "0"}}.get(request.param, {})
         procs.append(_start(["scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"], **failures))
+        hold = tmp_path / "hold"
+        hold.mkdir()
         for name in ("w0", "w1"):
+            held = {"MODESHIFT_TEST_HOLD_DIR": str(hold)} if name == "w1" else {}
             workers[name] = _start(["worker", addr, "--name", name, "--nworkers", "1", "--nthreads", "1",
-                                    "--host", "127.0.0.1", "--no-dashboard", "--death-timeout", "60"])
+                                    "--host", "127.0.0.1", "--no-dashboard", "--death-timeout", "60",
+                                    "--preload", str(HOLD_PRELOAD)], **held)
             procs.append(workers[name])
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + WAIT_S
         while client is None and time.monotonic() < deadline:
             assert all(p.poll() is None for p in procs), "a dask process exited while starting"
             try:
@@ -108,7 +120,7 @@ def cluster(request):
                 time.sleep(0.1)
         assert client is not None, "the scheduler did not come up"
         client.wait_for_workers(2, timeout=max(1.0, deadline - time.monotonic()))
-        yield addr, workers, client, request.param
+        yield addr, workers, client, request.param, hold
     finally:
         if client is not None:
             client.close()
@@ -143,7 +155,7 @@ def uninterrupted(tmp_path_factory):
 
 
 def test_worker_killed_mid_sweep_then_resume(cluster, uninterrupted, tmp_path):
-    addr, workers, client, mode = cluster
+    addr, workers, client, mode, hold = cluster
 
     def completions(dask_scheduler) -> list[tuple[str, str, str]]:
         # runs on the scheduler (a local function, pickled by value): the sweep tasks' transitions
@@ -157,40 +169,30 @@ def test_worker_killed_mid_sweep_then_resume(cluster, uninterrupted, tmp_path):
     cmd = [sys.executable, "-m", "modeshift.cli", "sweep", str(spec_path), "--out", str(out), "--scheduler", addr,
            "--chunk", str(CHUNK), "--no-progress"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    victim = "w1"
     try:
-        deadline = time.monotonic() + 60
+        # wait for both conditions: a chunk finished (by w0) and a chunk held by w1; the sweep cannot end
+        # meanwhile, since w1's chunk is not released
+        deadline = time.monotonic() + WAIT_S
         before: dict[str, dict] = {}
-        while not before and time.monotonic() < deadline and proc.poll() is None:
+        while not (before and any(hold.glob("started-*"))):
+            assert proc.poll() is None, "the sweep ended while a chunk was held"
+            assert time.monotonic() < deadline, f"after {WAIT_S:.0f} s: finished chunks {len(before)}, held " \
+                                                f"{sorted(p.name for p in hold.glob('started-*'))}"
             before = _done(manifest)
-            if not before:
-                time.sleep(POLL_S)
-        assert before, "no chunk was finished in time"
-        assert len(before) < N_CHUNKS and proc.poll() is None, "the sweep ended before a worker could be killed"
+            time.sleep(POLL_S)
+        assert len(before) < N_CHUNKS
         stamps = {i: _stamp(out / v["file"]) for i, v in before.items()}
-        # kill, with its nanny (its whole process group), a worker with a task in flight: the one that still
-        # holds the result of a finished chunk if one does (Dask would compute a lost result that a client still
-        # wants again), else the one with the most tasks
-        by_addr = {a: w["name"] for a, w in client.scheduler_info()["workers"].items()}
-        finished = {int(i) for i in before}
-        victim = None
-        while victim is None:
-            assert time.monotonic() < deadline and proc.poll() is None, "no worker had a task to lose"
-            processing, held = client.processing(), client.has_what()
-            rank = {a: (sum(_chunk_of(k) in finished for k in held.get(a, ())), len(processing.get(a, ())))
-                    for a in by_addr}
-            busiest = max(rank, key=rank.__getitem__)
-            if processing.get(busiest):
-                victim = by_addr[busiest]
-            else:
-                time.sleep(POLL_S)
+        by_name = {w["name"]: a for a, w in client.scheduler_info()["workers"].items()}
+        assert client.processing().get(by_name[victim]), "the held chunk is not in flight on its worker"
         os.killpg(workers[victim].pid, signal.SIGKILL)
-        workers[victim].wait(timeout=10)
-        _, stderr = proc.communicate(timeout=120)
+        workers[victim].wait(timeout=WAIT_S)
+        _, stderr = proc.communicate(timeout=WAIT_S)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate(timeout=30)
-    deadline = time.monotonic() + 10
+    deadline = time.monotonic() + WAIT_S
     while (survivors := {w["name"] for w in client.scheduler_info()["workers"].values()}) != {"w0", "w1"} - {victim}:
         assert time.monotonic() < deadline, f"the scheduler still lists {survivors} after {victim} was killed"
         time.sleep(0.1)
@@ -207,7 +209,7 @@ def test_worker_killed_mid_sweep_then_resume(cluster, uninterrupted, tmp_path):
         assert first["done"][i] == v
 
     t_resume_ns = time.time_ns()  # the sweep's task keys end in their submission time (ns)
-    r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=WAIT_S)
     assert r.returncode == 0, r.stderr
     left = N_CHUNKS - len(first["done"])
     assert f"ran {left * CHUNK} transitions in {left} chunks" in r.stderr, r.stderr
