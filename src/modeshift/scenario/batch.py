@@ -44,8 +44,19 @@ class ScenarioBatch:
     shapes again (:meth:`check`) before compiled code reads them.
     """
 
-    def __init__(self, values: Mapping[str, np.ndarray], structural: Mapping[str, Any], names: list[str], *,
-                 _checked: bool = False):
+    def __init__(self, values: Mapping[str, np.ndarray], structural: Mapping[str, Any], names: list[str]):
+        self._setup(values, structural, names, True)
+
+    @classmethod
+    def _of_checked(cls, values: Mapping[str, np.ndarray], structural: Mapping[str, Any],
+                    names: list[str]) -> ScenarioBatch:
+        """A batch of values already checked (by :meth:`from_scenarios`, :meth:`broadcast`): shapes only."""
+        batch = cls.__new__(cls)
+        batch._setup(values, structural, names, False)
+        return batch
+
+    def _setup(self, values: Mapping[str, np.ndarray], structural: Mapping[str, Any], names: list[str],
+               full: bool) -> None:
         if not isinstance(values, Mapping) or not isinstance(structural, Mapping):
             raise ScenarioError("values, structural: allowed: mappings of dotted names to values", field="values")
         if isinstance(names, (str, bytes)) or not all(isinstance(n, str) for n in names):
@@ -58,7 +69,7 @@ class ScenarioBatch:
                        for k, v in values.items()}
         self.structural = dict(structural)
         self._derived: dict[str, np.ndarray] | None = None
-        if not _checked:
+        if full:
             self._check_values()
         self.check()
 
@@ -151,7 +162,7 @@ class ScenarioBatch:
                 structural[key] = col[0]
             else:
                 values[key] = np.asarray(col, dtype=float)
-        return cls(values, structural, [s.name for s in scs], _checked=True)
+        return cls._of_checked(values, structural, [s.name for s in scs])
 
     @classmethod
     def broadcast(cls, base: Scenario, columns: Mapping[str, np.ndarray]) -> tuple[ScenarioBatch, list[str | None]]:
@@ -213,4 +224,4 @@ class ScenarioBatch:
         if bad_any.any():
             for key in values:
                 values[key] = np.where(bad_any, float(flat[key]) if key in flat else values[key], values[key])
-        return cls(values, structural, [base.name] * n, _checked=True), errors
+        return cls._of_checked(values, structural, [base.name] * n), errors

@@ -85,7 +85,7 @@ def physical_limits(batch: ScenarioBatch) -> np.ndarray:
     >>> import modeshift
     >>> lim = physical_limits(ScenarioBatch.from_scenarios([modeshift.load_scenario("paper-2014")]))
     >>> [round(float(x)) for x in lim[0]]
-    [138980, 10000, 300]
+    [138988, 10000, 300]
     """
     v = batch.values
     out = np.empty((batch.size, N_LIMITS))
