@@ -357,3 +357,58 @@ def test_check_array_kinds():
         check_array(True, "x", shape=(), kind="float")
     a = np.arange(6.0)[::2]
     assert check_array(a, "x", shape=(3,)).flags.c_contiguous
+
+
+# ---- the other public functions that take arrays --------------------------------------------------------------
+
+def test_actuator_bounds_checks_the_speeds_against_the_batch(batch):
+    from modeshift.control.limiter import actuator_bounds
+
+    lo, hi = actuator_bounds(batch, np.full((4, B), 140.0), np.full((4, B), 84.0))
+    assert lo.shape == hi.shape == (4, B, 3)
+    for wm in (np.full(B - 1, 140.0), np.full((4, B + 2), 140.0), 140.0):
+        with pytest.raises(InputError) as e:
+            actuator_bounds(batch, wm, 84.0)
+        _one_line(e, "omega_m_rad_s", f"last axis of {B}")
+    with pytest.raises(InputError) as e:
+        actuator_bounds(batch, np.ones(B), np.ones(B + 1))
+    _one_line(e, "omega_m_rad_s", "broadcast")
+
+
+def test_transition_metrics_check_their_arrays(batch):
+    from modeshift.metrics import compute_metrics, extended_metrics
+
+    r = simulate_batch(batch, "paper-mpc")
+    kw = dict(t_s=r.t_s, Ts=0.01, mode=r.mode, phase=r.phase, t_lock_in_sample=r.t_lock_in_sample_s, a=r.a_m_s2,
+              jerk=r.jerk_m_s3, W_fric=r.W_fric_J)
+    ref = compute_metrics(**kw)
+    np.testing.assert_array_equal(ref["clutch_friction_work_J"], r.metrics["clutch_friction_work_J"])
+    for k, v in {"t_s": r.t_s[:-1], "a": r.a_m_s2[:, :2], "mode": r.mode[:, 0], "W_fric": r.W_fric_J.T}.items():
+        with pytest.raises(InputError) as e:
+            compute_metrics(**{**kw, k: v})
+        _one_line(e, f"{k}:")
+    ekw = dict(t_s=r.t_s, Ts=0.01, mode=r.mode, a=r.a_m_s2, T_dem=r.T_dem_Nm, T_m=r.T_m_Nm, T_c=r.T_c_Nm,
+               lock_time_s=r.metrics["lock_time_s"])
+    assert extended_metrics(**ekw)["vdv_m_s175"].shape == (B,)
+    with pytest.raises(InputError) as e:
+        extended_metrics(**{**ekw, "lock_time_s": r.metrics["lock_time_s"][:1]})
+    _one_line(e, "lock_time_s", f"({B},)")
+
+
+def test_replay_law_call_checks_the_call():
+    from modeshift.simulate.recording import record_law_calls, replay_law_call
+
+    b = ScenarioBatch.from_scenarios([modeshift.load_scenario("paper-2014")])
+    calls, strat = record_law_calls(b, "paper-mpc")
+    try:
+        call = calls[0]
+        np.testing.assert_array_equal(replay_law_call(strat, call), call.u)
+        for bad in (dict(j=1), dict(j=-1), dict(mode=0), dict(x=np.ones(3)), dict(law_state=call.law_state[:-1])):
+            with pytest.raises(InputError) as e:
+                replay_law_call(strat, dataclasses.replace(call, **bad))
+            _one_line(e, f"call.{next(iter(bad))}")
+        with pytest.raises(InputError) as e:
+            replay_law_call(strat, call, law_state=np.zeros(1))
+        _one_line(e, "law_state")
+    finally:
+        strat.close()

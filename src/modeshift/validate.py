@@ -49,11 +49,16 @@ def _c(arr: np.ndarray, dtype: Any) -> np.ndarray:
     return np.asarray(arr, dtype=dtype, order="C")
 
 
-def _shape_text(shape: tuple[int, ...]) -> str:
-    return "(" + ", ".join(str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+def _shape_text(shape: tuple[int | None, ...]) -> str:
+    dims = ["any" if s is None else str(s) for s in shape]
+    return "(" + ", ".join(dims) + ("," if len(shape) == 1 else "") + ")"
 
 
-def check_array(value: Any, name: str, *, shape: tuple[int, ...], kind: str = "float", finite: bool = False,
+def _fits(got: tuple[int, ...], shape: tuple[int | None, ...]) -> bool:
+    return len(got) == len(shape) and all(s is None or g == s for g, s in zip(got, shape, strict=True))
+
+
+def check_array(value: Any, name: str, *, shape: tuple[int | None, ...], kind: str = "float", finite: bool = False,
                 allow_nan: bool = False, lo: float | None = None, hi: float | None = None,
                 what: str = "") -> np.ndarray:
     """``value`` as a C-contiguous array of exactly ``shape`` and ``kind``, or :class:`InputError`.
@@ -64,8 +69,9 @@ def check_array(value: Any, name: str, *, shape: tuple[int, ...], kind: str = "f
         What the caller was given.
     name : str
         Its name in the message (``command.T_m_Nm``).
-    shape : tuple of int
-        The exact shape required (no broadcasting: a length-1 array for a batch of 3 is refused).
+    shape : tuple of int or None
+        The exact shape required (no broadcasting: a length-1 array for a batch of 3 is refused);
+        ``None`` in an axis: any length there.
     kind : {"float", "bool", "int"}
         The kind of entries (module docstring).
     finite : bool
@@ -111,7 +117,7 @@ def check_array(value: Any, name: str, *, shape: tuple[int, ...], kind: str = "f
     except (ValueError, TypeError, OverflowError):  # ragged nesting and the like
         raise InputError(f"{name}: got {describe(value)}; allowed: {allowed}", field=name) from None
     got = describe(arr)
-    if arr.shape != tuple(shape):
+    if not _fits(arr.shape, tuple(shape)):
         raise InputError(f"{name}: got {got}; allowed: {allowed}", field=name)
     dk = arr.dtype.kind
     if kind == "float":

@@ -35,8 +35,10 @@ import numba as nb
 import numpy as np
 
 from .. import physics
+from ..errors import InputError
 from ..scenario import ScenarioBatch
 from ..signals import Mode
+from ..validate import check_type
 from . import layout as C
 
 __all__ = ["pack_bounds", "envelope_bounds", "magnitude_bounds", "rated_bounds", "project", "limit_command",
@@ -197,7 +199,22 @@ def actuator_bounds(batch: ScenarioBatch, omega_m_rad_s: np.ndarray, omega_e_rad
     rated : bool
         The vehicle's rated envelope instead (:func:`rated_bounds`: the limits on whatever
         ``actuators.limits`` says; ``slipping`` unused).
+
+    Raises
+    ------
+    InputError
+        Speeds that do not broadcast, or whose last axis is not the batch's size (batch of more than one).
     """
+    check_type(batch, "batch", ScenarioBatch, "a modeshift.scenario.ScenarioBatch")
+    try:
+        wm, we, sl = np.broadcast_arrays(np.asarray(omega_m_rad_s, dtype=float),
+                                         np.asarray(omega_e_rad_s, dtype=float), np.asarray(slipping, dtype=bool))
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"omega_m_rad_s, omega_e_rad_s, slipping: {exc}; allowed: arrays of real numbers that "
+                         "broadcast to one shape (..., B)", field="omega_m_rad_s") from None
+    if batch.size > 1 and (wm.ndim == 0 or wm.shape[-1] != batch.size):
+        raise InputError(f"omega_m_rad_s: got shape {wm.shape} for a batch of {batch.size}; allowed: a last axis of "
+                         f"{batch.size}, one entry per scenario", field="omega_m_rad_s")
     sp = np.zeros((batch.size, C.N_SP))
     pack_bounds(batch, sp)
     wm, we, sl = np.broadcast_arrays(np.asarray(omega_m_rad_s, dtype=float), np.asarray(omega_e_rad_s, dtype=float),

@@ -60,6 +60,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..signals import Mode
+from ..validate import check_array
 from .iso2631 import fourth_root, sequential_sum, weighted_vdv
 
 __all__ = ["EXTENDED_KEYS", "COMFORT_POST_LOCK_S", "COMMAND_TOL_NM", "comfort_window", "extended_metrics",
@@ -124,8 +125,19 @@ def extended_metrics(*, t_s: np.ndarray, Ts: float, mode: np.ndarray, a: np.ndar
     -------
     dict of str to ndarray, shape (B,)
         ``vdv_m_s175``, ``vdv_wd_m_s175``, ``torque_hole_Nms``.
+
+    Raises
+    ------
+    InputError
+        An array not of its shape (``a`` 2-D, the others as documented), one line naming it.
     """
-    B = a.shape[1]
+    a = check_array(a, "a", shape=(None, None), what="samples by scenarios")
+    N, B = a.shape
+    t_s = check_array(t_s, "t_s", shape=(N,), what="one per sample (a's first axis)")
+    mode = check_array(mode, "mode", shape=(N, B), what="as a")
+    T_dem, T_m, T_c = (check_array(x, k, shape=(N, B), what="as a") for x, k in ((T_dem, "T_dem"), (T_m, "T_m"),
+                                                                                  (T_c, "T_c")))
+    lock_time_s = check_array(lock_time_s, "lock_time_s", shape=(B,), what="one per scenario")
     # sums run sample after sample (sequential_sum), as the streaming accumulator adds
     a, T_dem, T_m, T_c = (np.ascontiguousarray(x) for x in (a, T_dem, T_m, T_c))
     win, k0 = comfort_window(t_s, mode, lock_time_s)

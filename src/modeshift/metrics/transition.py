@@ -33,6 +33,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..signals import ClutchPhase, Mode
+from ..validate import check_array
 
 __all__ = ["Metrics", "METRIC_KEYS", "compute_metrics"]
 
@@ -117,8 +118,19 @@ def compute_metrics(
     -------
     dict of str to ndarray of shape (B,)
         Keys :data:`METRIC_KEYS`.
+
+    Raises
+    ------
+    InputError
+        An array not of its shape (``mode`` 2-D, the others as documented), one line naming it.
     """
+    mode = check_array(mode, "mode", shape=(None, None), what="samples by scenarios")
     N, B = mode.shape
+    t_s = check_array(t_s, "t_s", shape=(N,), what="one per sample (mode's first axis)")
+    Ts = float(check_array(Ts, "Ts", shape=(), lo=0.0))
+    phase = check_array(phase, "phase", shape=(N, B), what="as mode")
+    t_lock_in_sample, a, jerk, W_fric = (check_array(x, k, shape=(N, B), what="as mode") for x, k in (
+        (t_lock_in_sample, "t_lock_in_sample"), (a, "a"), (jerk, "jerk"), (W_fric, "W_fric")))
     if post_lock_s is None:
         post_lock_s = 5 * Ts
     cols = np.arange(B)

@@ -16,8 +16,10 @@ import numpy as np
 from ..control import layout as C
 from ..control.registry import law_step
 from ..control.strategy import Strategy, make_strategy
+from ..errors import InputError
 from ..scenario import ScenarioBatch
 from ..signals import Measurement
+from ..validate import check_array, check_int, check_type
 
 __all__ = ["LawCall", "record_law_calls", "replay_law_call"]
 
@@ -112,15 +114,36 @@ def replay_law_call(strat: Strategy, call: LawCall, law_state: np.ndarray | None
         The recorded call.
     law_state : ndarray, optional
         The law memory row to use (updated in place); default a copy of the recorded one.
+
+    Raises
+    ------
+    InputError
+        ``call.j`` not a scenario of ``strat``, a mode outside 1-7, or an array of ``call`` or
+        ``law_state`` not of its shape (one line naming it).
     """
-    ls = call.law_state.copy() if law_state is None else law_state
+    n_ls = strat.law_state.shape[1:]
+    check_int(call.j, "call.j", lo=0, hi=strat.batch.size - 1)
+    mode = int(check_array(call.mode, "call.mode", shape=(), kind="int", lo=1, hi=7))
+    for k, m in (("x", 4), ("r", 2), ("u_prev", 3), ("west", 4)):
+        check_array(getattr(call, k), f"call.{k}", shape=(m,))
+    check_array(call.law_state, "call.law_state", shape=n_ls, what="the law's memory row")
+    if law_state is None:
+        ls = call.law_state.copy()
+    else:
+        check_type(law_state, "law_state", np.ndarray, f"a float64 array of shape {n_ls}")
+        if law_state.shape != n_ls or law_state.dtype != np.float64 or not law_state.flags.c_contiguous:
+            raise InputError(f"law_state: got an array of shape {law_state.shape} and dtype {law_state.dtype}; "
+                             f"allowed: a C-contiguous float64 array of shape {n_ls} (updated in place)",
+                             field="law_state")
+        ls = law_state
     wk = np.zeros(C.N_WORK)
     wk[C.W_X: C.W_X + 4] = call.x
     wk[C.W_R: C.W_R + 2] = call.r
     wk[C.W_UPREV: C.W_UPREV + 3] = call.u_prev
     wk[C.W_WEST: C.W_WEST + 4] = call.west
     wk[C.W_RNEXT] = call.r_next
-    law_step(strat.law_id, strat.params[call.j], strat.law.params[call.j], ls, strat.law_int, call.j, wk,
-             call.omega_m_rad_s, call.omega_e_rad_s, call.t_s, call.tau_s, call.T_dem_Nm, call.mode,
+    law_step(strat.law_id, strat.params[call.j], strat.law.params[call.j], ls, strat.law_int, int(call.j), wk,
+             float(call.omega_m_rad_s), float(call.omega_e_rad_s), float(call.t_s), float(call.tau_s),
+             float(call.T_dem_Nm), mode,
              strat.est_kind != C.EST_NONE)
     return wk[C.W_U: C.W_U + 3].copy()
