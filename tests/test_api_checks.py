@@ -408,7 +408,7 @@ def test_replay_law_call_checks_the_call():
                 replay_law_call(strat, dataclasses.replace(call, **bad))
             _one_line(e, f"call.{next(iter(bad))}")
         with pytest.raises(InputError) as e:
-            replay_law_call(strat, call, law_state=np.zeros(1))
+            replay_law_call(strat, call, law_state=np.zeros(call.law_state.shape[0] + 1))
         _one_line(e, "law_state")
     finally:
         strat.close()

@@ -45,4 +45,5 @@ class ScenarioError(InputError):
 
 
 class SimulationError(RuntimeError):
-    """A run failed numerically (non-finite state or command, or an exhausted event budget)."""
+    """A run failed numerically (a non-finite or absurd command, a non-finite or overflowing state, or an
+    exhausted event budget; :mod:`modeshift.scenario.limits`)."""

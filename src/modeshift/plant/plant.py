@@ -89,7 +89,6 @@ class Plant:
     :attr:`true` need a :meth:`reset` first.  A non-finite torque is not refused: it ends
     the scenarios it reaches (``terminated``).
 
-
     The plant starts at ``sim.v0_kmh`` with the clutch open and the engine idling if
     ``sim.engine_idle_at_start``; otherwise the engine is off (``w_e = 0``) until a
     command requests it, when the ISG brings it to idle at once (the paper gives the
