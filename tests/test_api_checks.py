@@ -412,3 +412,16 @@ def test_replay_law_call_checks_the_call():
         _one_line(e, "law_state")
     finally:
         strat.close()
+
+
+def test_broadcast_columns_and_gains_arguments():
+    base = modeshift.load_scenario("paper-2014")
+    with pytest.raises(InputError) as e:
+        ScenarioBatch.broadcast(base, {"vehicle.mass_kg": np.ones((2, 2)) * 2300})
+    _one_line(e, "vehicle.mass_kg", "1-D")
+    with pytest.raises(InputError) as e:
+        ScenarioBatch.broadcast(base, {"vehicle.mass_kg": np.full(3, 2300.0), "road.f_r": np.full(2, 0.02)})
+    _one_line(e, "road.f_r", "3 entries")
+    with pytest.raises(InputError) as e:
+        modeshift.gains("paper-2014")
+    _one_line(e, "scenario")

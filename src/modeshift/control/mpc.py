@@ -27,6 +27,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..scenario import Scenario, ScenarioBatch
+from ..validate import check_type
 from .model import ControlModel, check_euler_design
 
 __all__ = [
@@ -244,6 +245,7 @@ def gains(scenario: Scenario) -> dict[str, np.ndarray]:
     >>> sorted(g)
     ['A', 'B', 'F', 'Kr', 'Kx', 'Phi']
     """
+    check_type(scenario, "scenario", Scenario, "a modeshift.Scenario (modeshift.load_scenario)")
     batch = ScenarioBatch.from_scenarios([scenario])
     model = ControlModel.from_batch(batch)
     c = scenario.controller

@@ -194,7 +194,9 @@ class ScenarioBatch:
             except (OverflowError, ValueError, TypeError):
                 raise ScenarioError(f"{k}: allowed: a 1-D array of finite numbers") from None
             if arr.ndim != 1 or (n is not None and arr.shape[0] != n):
-                raise ValueError(f"{k}: columns must be 1-D and of equal length")
+                raise ScenarioError(f"{k}: got shape {arr.shape}; allowed: a 1-D array"
+                                    + (f" of {n} entries, as long as the other columns" if n is not None else ""),
+                                    field=k)
             n = arr.shape[0]
         if n is None:
             n = 1
