@@ -9,10 +9,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import modeshift
+from modeshift import _core
 from modeshift.physics import engine_full_load_Nm
 from modeshift.plant import Plant, actuators_active
-from modeshift.plant import layout as L
-from modeshift.plant.kernels import counter_normal_scalar
 from modeshift.scenario import ScenarioBatch
 from modeshift.signals import Command
 
@@ -37,16 +36,16 @@ def _step(p: Plant, T_m: float, T_c: float, T_e: float, on: bool = True):
     return obs.info
 
 
-def _x(p: Plant, col: int) -> float:
-    """A true state of the first scenario (column of :mod:`modeshift.plant.layout`)."""
-    return float(p.state[0, col])
+def _x(p: Plant, field: str) -> float:
+    """A true state of the first scenario (a field of the plant's state, :mod:`modeshift.plant.layout`)."""
+    return float(p.state[field][0])
 
 
 def test_paper_case_has_ideal_actuators_and_sensors():
     p, b = _plant()
-    assert not actuators_active(b) and p.params[0, L.P_ACT] == 0.0
+    assert not actuators_active(b) and p.params["actuators"][0] == 0
     obs = p.reset()
-    assert obs.omega_m_rad_s[0] == _x(p, L.S_WM) and obs.omega_e_rad_s[0] == _x(p, L.S_WE)
+    assert obs.omega_m_rad_s[0] == _x(p, "omega_m_rad_s") and obs.omega_e_rad_s[0] == _x(p, "omega_e_rad_s")
 
 
 def test_engine_lag_held_mean_matches_continuous_integration():
@@ -54,12 +53,12 @@ def test_engine_lag_held_mean_matches_continuous_integration():
     tau = 0.1
     p, b = _plant(**{"actuators.engine_lag_s": tau})
     Je, be = b.values["engine.J_e_kg_m2"][0], b.values["engine.b_e_Nms_rad"][0]
-    w0 = _x(p, L.S_WE)
+    w0 = _x(p, "omega_e_rad_s")
     cmds = [40.0] * 20 + [10.0] * 20
     w = [w0]
     for u in cmds:
         _step(p, 0.0, 0.0, u)
-        w.append(_x(p, L.S_WE))
+        w.append(_x(p, "omega_e_rad_s"))
 
     def rhs(t, s):
         u = cmds[min(int(t / H), len(cmds) - 1)]
@@ -77,7 +76,7 @@ def test_engine_lag_held_mean_matches_continuous_integration():
     ideal = [w0]
     for u in cmds:
         _step(q, 0.0, 0.0, u)
-        ideal.append(_x(q, L.S_WE))
+        ideal.append(_x(q, "omega_e_rad_s"))
     assert np.max(np.abs(np.array(ideal) - sol.y[0])) > 50 * err
 
 
@@ -94,7 +93,7 @@ def test_engine_delay_is_whole_samples():
 
 def test_motor_limit_with_constant_power_region():
     p, b = _plant(**{"actuators.limits": True, "actuators.motor_T_max_Nm": 100.0, "actuators.motor_P_max_W": 10000.0})
-    w = _x(p, L.S_WM)  # 135 rad/s: above the base speed 100 rad/s
+    w = _x(p, "omega_m_rad_s")  # 135 rad/s: above the base speed 100 rad/s
     info = _step(p, 500.0, 0.0, 0.0)
     assert info.T_m_Nm[0] == pytest.approx(10000.0 / w)
     info = _step(p, -500.0, 0.0, 0.0)
@@ -103,7 +102,7 @@ def test_motor_limit_with_constant_power_region():
 
 def test_engine_full_load_curve_caps_engine_torque():
     p, b = _plant(**{"actuators.limits": True})
-    we = _x(p, L.S_WE)
+    we = _x(p, "omega_e_rad_s")
     info = _step(p, 0.0, 0.0, 1000.0)
     cap = engine_full_load_Nm(b.values["actuators.engine_T_peak_Nm"][0], we) + b.values["actuators.isg_T_max_Nm"][0]
     assert info.T_e_Nm[0] == pytest.approx(cap)
@@ -113,11 +112,11 @@ def test_engine_full_load_curve_caps_engine_torque():
 def test_isg_start_from_standstill_is_torque_limited():
     T = 100.0
     p, b = _plant(**{"actuators.isg_start": True, "actuators.isg_T_max_Nm": T, "sim.engine_idle_at_start": False})
-    assert _x(p, L.S_WE) == 0.0
+    assert _x(p, "omega_e_rad_s") == 0.0
     Je, be = b.values["engine.J_e_kg_m2"][0], b.values["engine.b_e_Nms_rad"][0]
     w_idle = b.derived["omega_idle_rad_s"][0]
     t = 0.0
-    while _x(p, L.S_WE) < w_idle and t < 2.0:
+    while _x(p, "omega_e_rad_s") < w_idle and t < 2.0:
         _step(p, 0.0, 0.0, 0.0)  # no engine torque asked: the ISG cranks
         t += H
     t_exact = -(Je / be) * math.log(1 - be * w_idle / T)  # J w' = T - b w from rest
@@ -125,7 +124,7 @@ def test_isg_start_from_standstill_is_torque_limited():
     # without the option the paper's start is instantaneous
     p2, _ = _plant(**{"sim.engine_idle_at_start": False})
     info = _step(p2, 0.0, 0.0, 0.0)
-    assert _x(p2, L.S_WE) >= w_idle * 0.99
+    assert _x(p2, "omega_e_rad_s") >= w_idle * 0.99
     # the energy of that start is booked (J'_e w_idle^2 / 2 from standstill)
     assert info.E_isg_J[0] == pytest.approx(0.5 * Je * w_idle**2)
 
@@ -145,7 +144,7 @@ def test_clutch_actuator_rate_limit_and_lag():
     caps = []
     for _ in range(5):
         _step(p, 0.0, -300.0, 0.0)
-        caps.append(_x(p, L.S_F) * k_F)
+        caps.append(_x(p, "F_c_N") * k_F)
     steps = np.diff([0.0, *caps])
     assert np.all(steps <= k_F * rate * H + 1e-9) and np.all(steps > 0)
 
@@ -158,7 +157,7 @@ def test_sensors_noise_quantisation_reproducible():
         obs = p.reset(seed)
         out = []
         for _ in range(400):
-            out.append(obs.omega_m_rad_s[0] - _x(p, L.S_WM))
+            out.append(obs.omega_m_rad_s[0] - _x(p, "omega_m_rad_s"))
             obs = p.step(Command(_a(0.0), _a(0.0), _a(0.0), np.array([False]), _a(1), _a(np.nan)))
         return np.array(out)
 
@@ -171,7 +170,7 @@ def test_sensors_noise_quantisation_reproducible():
 
 
 def test_counter_normal_is_standard_normal():
-    x = np.array([counter_normal_scalar(11, 0, k, 0) for k in range(4000)])
+    x = np.array([_core.lib.ms_counter_normal(11, 0, k, 0) for k in range(4000)])
     assert abs(np.mean(x)) < 0.06 and abs(np.std(x) - 1) < 0.05
 
 
@@ -209,7 +208,7 @@ def _compliant_reference(b, w0, T_m, cap, T_e, t_end):
 def test_compliant_shaft_matches_solve_ivp_through_lock_up():
     sets = {"driveline.shaft_stiffness_Nm_rad": 12000.0, "driveline.shaft_damping_Nms_rad": 50.0}
     p, b = _plant(**sets)
-    w0 = [_x(p, L.S_WM), _x(p, L.S_WE), _x(p, L.S_TH), _x(p, L.S_WW)]
+    w0 = [_x(p, "omega_m_rad_s"), _x(p, "omega_e_rad_s"), _x(p, "twist_rad"), _x(p, "omega_wheel_rad_s")]
     T_m, cap, T_e, n = 60.0, 30.0, 40.0, 38  # locks at 0.349 s; the shuffle breaks it away at 0.43 s
     t_lock = np.nan
     for k in range(n):
@@ -217,11 +216,12 @@ def test_compliant_shaft_matches_solve_ivp_through_lock_up():
         if np.isfinite(info.t_lock_s[0]):
             t_lock = k * H + info.t_lock_s[0]
     ref_lock, ref_end = _compliant_reference(b, w0, T_m, cap, T_e, n * H)
-    assert _x(p, L.S_PH) == 2
+    assert _x(p, "phase") == 2
     assert abs(t_lock - ref_lock) < 1e-8
-    np.testing.assert_allclose([_x(p, L.S_WM), _x(p, L.S_TH), _x(p, L.S_WW)], ref_end, rtol=1e-8, atol=1e-9)
+    np.testing.assert_allclose([_x(p, "omega_m_rad_s"), _x(p, "twist_rad"), _x(p, "omega_wheel_rad_s")], ref_end,
+                               rtol=1e-8, atol=1e-9)
     # the shaft oscillates: the motor speed is not the wheel speed times the gear ratio
-    assert abs(_x(p, L.S_WM) - 5.0 * _x(p, L.S_WW)) > 1e-3
+    assert abs(_x(p, "omega_m_rad_s") - 5.0 * _x(p, "omega_wheel_rad_s")) > 1e-3
 
 
 def test_compliant_batch_must_be_all_compliant_or_all_rigid():

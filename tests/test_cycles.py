@@ -13,12 +13,12 @@ import pytest
 from typer.testing import CliRunner
 
 import modeshift
+from modeshift import _core
 from modeshift.cli import app
 from modeshift.cycle import load_trace, run_cycle, run_cycle_batch
 from modeshift.cycle.driver import driver_step
 from modeshift.cycle.traces import CycleError
 from modeshift.plant import layout as L
-from modeshift.plant.step import plant_reset, plant_step
 from modeshift.scenario import ScenarioBatch
 from modeshift.signals import Mode
 
@@ -49,9 +49,23 @@ def udds_run(car, udds):
 
 def _plant(sc):
     b = ScenarioBatch.from_scenarios([sc])
-    p = L.plant_parameters(b)[0].copy()
-    s = np.zeros(L.N_STATE)
+    p = L.plant_parameters(b)[:1].copy()
+    s = np.zeros(1, L.STATE_DTYPE)
     return p, s
+
+
+def _ptr(a, ctype):
+    return _core.ffi.from_buffer(ctype, a)
+
+
+def plant_reset(p, s):
+    _core.lib.ms_plant_reset(_ptr(p, "ms_plant_params *"), _ptr(s, "ms_plant_state *"))
+
+
+def plant_step(p, s, T_m, T_c, T_e, engine_on, lk_m, lk_c, lk_e, h, energies, out):
+    """One held sample of the C plant of one scenario (records of :mod:`modeshift.plant.layout`)."""
+    _core.lib.ms_plant_step(_ptr(p, "ms_plant_params *"), _ptr(s, "ms_plant_state *"), T_m, T_c, T_e, int(engine_on),
+                            lk_m, lk_c, lk_e, h, int(energies), _ptr(out, "ms_plant_out *"))
 
 
 def test_cranking_model_holds_accelerates_and_fires(car):
@@ -60,41 +74,40 @@ def test_cranking_model_holds_accelerates_and_fires(car):
     sc = car.replace({"sim.v0_kmh": 40.0, "sim.engine_idle_at_start": False})
     p, s = _plant(sc)
     plant_reset(p, s)
-    out = np.zeros(L.N_OUT)
-    pw = np.zeros(L.N_WORK)
+    out = np.zeros(1, L.OUT_DTYPE)
     h = 0.01
     drag, Je, be = sc.engine.crank_drag_Nm, sc.engine.J_e_kg_m2, sc.engine.b_e_Nms_rad
-    assert s[L.S_WE] == 0.0 and s[L.S_ENG] == 0.0
+    assert s["omega_e_rad_s"][0] == 0.0 and s["engine_on"][0] == 0.0
     # capacity below the drag: the engine stays at rest, the clutch slips at full capacity
-    plant_step(p, s, 10.0, -0.5 * drag, 0.0, True, np.nan, np.nan, np.nan, h, True, out, pw)
-    assert s[L.S_WE] == 0.0 and s[L.S_ENG] == 0.0
-    assert out[L.O_WF] == pytest.approx(0.5 * drag * s[L.S_WM] * h, rel=2e-3)  # slip = motor speed
+    plant_step(p, s, 10.0, -0.5 * drag, 0.0, True, np.nan, np.nan, np.nan, h, True, out)
+    assert s["omega_e_rad_s"][0] == 0.0 and s["engine_on"][0] == 0.0
+    assert out["W_fric_J"][0] == pytest.approx(0.5 * drag * s["omega_m_rad_s"][0] * h, rel=2e-3)  # slip = motor speed
     # capacity above the drag: J w' = (cap - drag) - b_e w from rest, exactly
     cap = sc.supervisor.crank_capacity_Nm
-    plant_step(p, s, 10.0, -cap, 0.0, True, np.nan, np.nan, np.nan, h, True, out, pw)
+    plant_step(p, s, 10.0, -cap, 0.0, True, np.nan, np.nan, np.nan, h, True, out)
     u = cap - drag
     exact = u / be * (1.0 - math.exp(-be * h / Je))
-    assert s[L.S_WE] == pytest.approx(exact, rel=1e-12)
-    assert s[L.S_ENG] == 0.0
+    assert s["omega_e_rad_s"][0] == pytest.approx(exact, rel=1e-12)
+    assert s["engine_on"][0] == 0.0
     # crank on to the firing speed: it fires in the sample that starts at or above it
     w_fire = sc.engine.firing_rpm * RPM
     for _ in range(200):
-        plant_step(p, s, 10.0, -cap, 0.0, True, np.nan, np.nan, np.nan, h, True, out, pw)
-        if s[L.S_ENG] != 0.0:
+        plant_step(p, s, 10.0, -cap, 0.0, True, np.nan, np.nan, np.nan, h, True, out)
+        if s["engine_on"][0] != 0.0:
             break
-    assert s[L.S_ENG] == 1.0
+    assert s["engine_on"][0] == 1.0
     # the first combustion: the engine gives its first-combustion torque whatever is requested
-    plant_step(p, s, 10.0, 0.0, 5.0, True, np.nan, np.nan, np.nan, h, True, out, pw)
-    assert out[L.O_TE] == pytest.approx(sc.engine.first_combustion_Nm)
-    assert s[L.S_WE] > w_fire
+    plant_step(p, s, 10.0, 0.0, 5.0, True, np.nan, np.nan, np.nan, h, True, out)
+    assert out["T_e_Nm"][0] == pytest.approx(sc.engine.first_combustion_Nm)
+    assert s["omega_e_rad_s"][0] > w_fire
     # after it, the request
     for _ in range(int(sc.engine.first_combustion_s / h) + 1):
-        plant_step(p, s, 10.0, 0.0, 5.0, True, np.nan, np.nan, np.nan, h, True, out, pw)
-    assert out[L.O_TE] == 5.0
+        plant_step(p, s, 10.0, 0.0, 5.0, True, np.nan, np.nan, np.nan, h, True, out)
+    assert out["T_e_Nm"][0] == 5.0
     # shut down: it runs down on its drag and stops at rest, not backwards
     for _ in range(300):
-        plant_step(p, s, 10.0, 0.0, 0.0, False, np.nan, np.nan, np.nan, h, True, out, pw)
-    assert s[L.S_WE] == 0.0 and s[L.S_ENG] == 0.0
+        plant_step(p, s, 10.0, 0.0, 0.0, False, np.nan, np.nan, np.nan, h, True, out)
+    assert s["omega_e_rad_s"][0] == 0.0 and s["engine_on"][0] == 0.0
 
 
 def test_engine_start_through_the_clutch_fires_locks_up_and_does_not_stall(udds_run, car):

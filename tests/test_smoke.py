@@ -54,7 +54,6 @@ def test_armed_lock_up_fires_with_an_open_clutch():
     import numpy as np
 
     from modeshift.plant import Plant
-    from modeshift.plant import layout as L
     from modeshift.scenario import ScenarioBatch
     from modeshift.signals import ClutchPhase
 
@@ -66,7 +65,7 @@ def test_armed_lock_up_fires_with_an_open_clutch():
     for armed in (False, True):
         p = Plant(ScenarioBatch.from_scenarios([sc]))
         p.reset()
-        p.state[:, L.S_WE] = p.state[:, L.S_WM] - 0.5  # engine 0.5 rad/s below the motor
+        p.state["omega_e_rad_s"] = p.state["omega_m_rad_s"] - 0.5  # engine 0.5 rad/s below the motor
         one = np.ones(1)
         lockup = (40.0 * one, -cap * one, 30.0 * one) if armed else None
         t_lock = np.nan

@@ -20,8 +20,13 @@ __all__ = ["drop_stale_caches", "sources_stamp"]
 _STAMP_NAME = "modeshift-sources.stamp"
 
 
+_SOURCES = ("*.py", "*.c", "*.h", "_core*.so", "_core*.pyd")
+"""The files whose change invalidates the caches: the Python sources, the C sources and the compiled core
+(compiled code calls the core's C functions by name)."""
+
+
 def sources_stamp(root: Path) -> str:
-    """A digest of the path, size and modification time of every ``.py`` file below ``root``.
+    """A digest of the path, size and modification time of every source file below ``root`` (:data:`_SOURCES`).
 
     Parameters
     ----------
@@ -34,7 +39,7 @@ def sources_stamp(root: Path) -> str:
         Hex SHA-256 digest.
     """
     h = hashlib.sha256()
-    for p in sorted(root.rglob("*.py")):
+    for p in sorted(q for pattern in _SOURCES for q in root.rglob(pattern)):
         st = p.stat()
         h.update(f"{p.relative_to(root).as_posix()}\0{st.st_size}\0{st.st_mtime_ns}\n".encode())
     return h.hexdigest()

@@ -319,9 +319,10 @@ def run_cycle_batch(batch: ScenarioBatch, trace: Trace, controller: str = "paper
     PP = PL.plant_parameters(batch)
     R = batch.values["vehicle.wheel_radius_m"]
     i = batch.values["driveline.gear_ratio"]
-    PP[:, PL.P_WM0] = trace.v_m_s[0] / R * i
-    PP[:, PL.P_IDLE0] = 0.0
-    PS = np.zeros((B, PL.N_STATE))
+    PP["omega_m0_rad_s"] = trace.v_m_s[0] / R * i
+    PP["idle_at_start"] = 0
+    PS = np.zeros(B, PL.STATE_DTYPE)
+    OUT = np.zeros(B, PL.OUT_DTYPE)
     CP = np.ascontiguousarray(pack_cycle(batch))
     CS = np.zeros((B, N_CS))
     DP = np.ascontiguousarray(pack_driver(batch))
@@ -340,7 +341,7 @@ def run_cycle_batch(batch: ScenarioBatch, trace: Trace, controller: str = "paper
     run = loop.run_cycles if par else loop.run_cycles_serial
     law = strat.law
     run(*strat.kinds, strat.params, strat.state, law.params, strat.law_state, strat.law_int, PP, PS, CP, CS, DP, DS,
-        XP, VREF, AREF, VTR, seed, N, Ts, energies, record, REC, RES, TR)
+        XP, VREF, AREF, VTR, seed, N, Ts, energies, record, REC, RES, TR, OUT)
     strat.close()
     return CycleBatchResult(strat.name, trace, Ts, RES, TR, REC if record else None, batch)
 

@@ -2,11 +2,11 @@
 
 Per sample ``k`` of scenario ``j`` (``t = k T_s``), all in compiled code (a UDDS is 137,000 samples):
 
-1. the speed sensors (:func:`~modeshift.plant.kernels.sensor_reading`); the driver's demand
+1. the speed sensors (the C plant's, :mod:`modeshift.plant.native`); the driver's demand
    (:func:`~modeshift.cycle.driver.driver_step`) within the range the driveline can give now;
 2. the energy manager and cycle supervisor (:func:`~modeshift.control.cycle_supervisor.cycle_step`), which
    runs the strategy (:func:`~modeshift.control.pipeline.strategy_step`) while an engagement lasts;
-3. the plant over the sample (:func:`~modeshift.plant.step.plant_step`, with the friction brake), the
+3. the plant over the sample (the C plant, with the friction brake), the
    standstill rule (a car held by its brakes does not roll backwards: at rest, with the clutch not locked
    and a motor torque the brakes and the rolling resistance can hold, they hold it statically, the shaft's
    net torque over the sample being zero; a motor speed that crosses zero inside a sample is set to zero at
@@ -47,10 +47,15 @@ from ..control.cycle_supervisor import (
     cycle_reset,
     cycle_step,
 )
-from ..plant import layout as L
-from ..plant.kernels import sensor_reading, vehicle_speed
-from ..plant.step import plant_reset, plant_step
-from ..plant.thermal import clutch_thermal_step, wear_step
+from ..plant.native import (
+    address_of,
+    clutch_thermal_step,
+    plant_reset,
+    plant_step,
+    sensor_reading,
+    vehicle_speed,
+    wear_step,
+)
 from .driver import driver_reset, driver_step
 
 __all__ = ["run_cycles", "run_cycles_serial", "N_XP", "N_RES", "N_TR", "MAX_TR", "N_REC", "RES_NAMES", "TR_NAMES",
@@ -96,21 +101,22 @@ N_REC = len(REC_NAMES)
 
 @nb.njit(cache=True, _nrt=False)
 def _cycle_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, CP, CS, DP, DS, XP, VREF, AREF, VTR,
-               seed, N, Ts, energies, record, REC, RES, TR, cmd, out, wk, pw) -> None:  # noqa: C901
+               seed, N, Ts, energies, record, REC, RES, TR, OUT, cmd, heat, wk) -> None:  # noqa: C901
     sp, ss, lp, ls, p, s, cp, cs, dp, ds, xp, res = (SP[j], SS[j], LP[j], LS[j], PP[j], PS[j], CP[j], CS[j], DP[j],
                                                      DS[j], XP[j], RES[j])
+    out = OUT[j]
+    pa, sa = address_of(p), address_of(s)
     rec = REC[j] if record else REC[0]
     tr = TR[j]
     wk[:] = 0.0
-    pw[:] = 0.0
     res[:] = 0.0
-    plant_reset(p, s)
+    plant_reset(pa, sa)
     cycle_reset(cp, cs)
     driver_reset(ds)
     Jm = xp[XP_JM]
     Je = xp[XP_JE]
-    R_over_i = p[L.P_R] / p[L.P_I]
-    res[R_KE0] = 0.5 * Jm * s[L.S_WM] ** 2 + 0.5 * Je * s[L.S_WE] ** 2
+    R_over_i = p.wheel_radius_m / p.gear_ratio
+    res[R_KE0] = 0.5 * Jm * s.omega_m_rad_s ** 2 + 0.5 * Je * s.omega_e_rad_s ** 2
     Tcl = xp[XP_T0]
     soc = xp[XP_SOC0]
     res[R_TPEAK] = Tcl
@@ -124,8 +130,8 @@ def _cycle_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, CP, 
     err2 = 0.0
     for k in range(N):
         t = k * Ts
-        ym = sensor_reading(p, s, 0, seed)
-        ye = sensor_reading(p, s, 1, seed)
+        ym = sensor_reading(pa, sa, 0, seed)
+        ye = sensor_reading(pa, sa, 1, seed)
         cycle_bounds(cp, cs, ym, ye, soc)
         Treq = driver_step(dp, ds, VREF[k], AREF[k], ym * R_over_i, cs[CS_LO], cs[CS_HI], Ts)
         cycle_step(cp, cs, law_kind, est_kind, lim_kind, sp, ss, lp, ls, LI, j, t, ym, ye, Treq, soc, Tcl, cmd, wk)
@@ -133,49 +139,50 @@ def _cycle_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, CP, 
             res[R_STATUS] = ST_BAD_COMMAND
             res[R_FAILT] = t
             break
-        s[L.S_BRAKE] = cs[CS_BRAKE]
-        if s[L.S_WM] == 0.0 and int(s[L.S_PH]) != 2 and cmd[C.C_TM] <= p[L.P_L0] + cs[CS_BRAKE]:
+        s.T_brake_Nm = cs[CS_BRAKE]
+        if s.omega_m_rad_s == 0.0 and int(s.phase) != 2 and cmd[C.C_TM] <= p.L0_Nm + cs[CS_BRAKE]:
             # at rest the brakes and the rolling resistance hold the car statically (no backward creep):
             # the motor shaft's net torque over the sample is zero
-            s[L.S_BRAKE] = cmd[C.C_TM] - p[L.P_L0]
-        wm0 = s[L.S_WM]
-        we0 = s[L.S_WE]
-        v0 = vehicle_speed(p, s)
-        plant_step(p, s, cmd[C.C_TM], cmd[C.C_TC], cmd[C.C_TE], cmd[C.C_ENG] != 0.0, cmd[C.C_LKM], cmd[C.C_LKC],
-                   cmd[C.C_LKE], Ts, energies, out, pw)
-        if out[L.O_BUDGET] != 0.0:
+            s.T_brake_Nm = cmd[C.C_TM] - p.L0_Nm
+        wm0 = s.omega_m_rad_s
+        we0 = s.omega_e_rad_s
+        v0 = vehicle_speed(pa, sa)
+        plant_step(pa, sa, cmd[C.C_TM], cmd[C.C_TC], cmd[C.C_TE], 1 if cmd[C.C_ENG] != 0.0 else 0, cmd[C.C_LKM],
+                   cmd[C.C_LKC], cmd[C.C_LKE], Ts, 1 if energies else 0, address_of(out))
+        if out.event_budget != 0:
             res[R_STATUS] = ST_BUDGET
             res[R_FAILT] = t + Ts
             break
-        if not (math.isfinite(s[L.S_WM]) and math.isfinite(s[L.S_WE])):
+        if not (math.isfinite(s.omega_m_rad_s) and math.isfinite(s.omega_e_rad_s)):
             res[R_STATUS] = ST_BAD_STATE
             res[R_FAILT] = t + Ts
             break
         E_still = 0.0
-        if s[L.S_WM] < 0.0:
+        if s.omega_m_rad_s < 0.0:
             # standstill: the brakes hold the car; the little reverse motion's energy goes to the brakes
-            locked = int(s[L.S_PH]) == 2
-            E_still = 0.5 * (Jm + (Je if locked else 0.0)) * s[L.S_WM] ** 2
-            s[L.S_WM] = 0.0
-            s[L.S_WW] = 0.0
+            locked = int(s.phase) == 2
+            E_still = 0.5 * (Jm + (Je if locked else 0.0)) * s.omega_m_rad_s ** 2
+            s.omega_m_rad_s = 0.0
+            s.omega_wheel_rad_s = 0.0
             if locked:
-                s[L.S_WE] = 0.0
-        wm1 = s[L.S_WM]
-        we1 = s[L.S_WE]
-        v1 = vehicle_speed(p, s)
+                s.omega_e_rad_s = 0.0
+        wm1 = s.omega_m_rad_s
+        we1 = s.omega_e_rad_s
+        v1 = vehicle_speed(pa, sa)
         a = (v1 - v0) / Ts
         jerk = (a - a_prev) / Ts if k > 0 else 0.0
         a_prev = a
-        W = out[L.O_WF]
-        T1, Q = clutch_thermal_step(Tcl, W, Ts, xp[XP_C], xp[XP_G], xp[XP_TH], xp[XP_DECAY])
+        W = out.W_fric_J
+        T1 = clutch_thermal_step(Tcl, W, Ts, xp[XP_C], xp[XP_G], xp[XP_TH], xp[XP_DECAY], heat.ctypes)
+        Q = heat[0]
         res[R_WEAR] += wear_step(W, Tcl, T1, xp[XP_KW], xp[XP_TREF], xp[XP_BETA])
         res[R_QCONV] += Q
         res[R_WSL] += W
         Tcl = T1
         res[R_TPEAK] = max(res[R_TPEAK], Tcl)
         # powers: mean torque times the mean of the speeds at the ends of the sample
-        Pm = out[L.O_TM] * 0.5 * (wm0 + wm1)
-        Pe = out[L.O_TE] * 0.5 * (we0 + we1)
+        Pm = out.T_m_Nm * 0.5 * (wm0 + wm1)
+        Pe = out.T_e_Nm * 0.5 * (we0 + we1)
         if Pm >= 0.0:
             res[R_EMD] += Pm * Ts
             Pb = Pm / (xp[XP_ETAM] * xp[XP_ETAB])
@@ -187,9 +194,9 @@ def _cycle_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, CP, 
         soc -= Pb * Ts / xp[XP_ECAP]
         res[R_SOCMIN] = min(res[R_SOCMIN], soc)
         fuel = 0.0
-        if s[L.S_ENG] != 0.0 and out[L.O_TE] > 0.0:
+        if s.engine_on != 0.0 and out.T_e_Nm > 0.0:
             res[R_EENG] += Pe * Ts
-            fuel = (out[L.O_TE] + xp[XP_TFRIC]) * 0.5 * (we0 + we1) / (xp[XP_EIND] * xp[XP_LHV])
+            fuel = (out.T_e_Nm + xp[XP_TFRIC]) * 0.5 * (we0 + we1) / (xp[XP_EIND] * xp[XP_LHV])
             res[R_FUEL] += fuel * Ts
         Tb = cs[CS_BRAKE]
         res[R_BRAKE] += Tb * 0.5 * (wm0 + wm1) * Ts + E_still
@@ -202,12 +209,12 @@ def _cycle_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, CP, 
         if k > 0:
             res[R_JMAX] = max(res[R_JMAX], abs(jerk))
         if energies:
-            res[R_XEM] += out[L.O_EM]
-            res[R_XEE] += out[L.O_EE]
-            res[R_XEV] += out[L.O_EV]
-            res[R_XER] += out[L.O_ER]
-            res[R_XEB] += out[L.O_EB]
-            res[R_XEISG] += out[L.O_EISG]
+            res[R_XEM] += out.E_motor_J
+            res[R_XEE] += out.E_engine_J
+            res[R_XEV] += out.E_viscous_J
+            res[R_XER] += out.E_road_J
+            res[R_XEB] += out.E_brake_J
+            res[R_XEISG] += out.E_isg_J
             res[R_XESTILL] += E_still
         # ---- transition records
         ev = int(cs[CS_EVENT])
@@ -247,7 +254,7 @@ def _cycle_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, CP, 
             else:
                 row[T_WSL] += W
                 row[T_TPEAK] = max(row[T_TPEAK], Tcl)
-                short = Treq - (out[L.O_TM] + out[L.O_TC])
+                short = Treq - (out.T_m_Nm + out.T_c_Nm)
                 row[T_SHORT] = max(row[T_SHORT], short)
                 row[T_HOLE] += max(short, 0.0) * Ts
                 if ev == EV_COMPLETED or ev == EV_ABORTED:
@@ -261,9 +268,9 @@ def _cycle_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, CP, 
             rec[2, k] = VREF[k + 1]
             rec[3, k] = cmd[C.C_MODE]
             rec[4, k] = Treq
-            rec[5, k] = out[L.O_TM]
-            rec[6, k] = out[L.O_TC]
-            rec[7, k] = out[L.O_TE]
+            rec[5, k] = out.T_m_Nm
+            rec[6, k] = out.T_c_Nm
+            rec[7, k] = out.T_e_Nm
             rec[8, k] = Tb
             rec[9, k] = wm1
             rec[10, k] = we1
@@ -272,44 +279,42 @@ def _cycle_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, CP, 
             rec[13, k] = a
             rec[14, k] = jerk
             rec[15, k] = W
-            rec[16, k] = s[L.S_PH]
+            rec[16, k] = s.phase
             rec[17, k] = fuel * 1000.0
             if energies:
-                rec[18, k] = out[L.O_EM]
-                rec[19, k] = out[L.O_EE]
-                rec[20, k] = out[L.O_EV]
-                rec[21, k] = out[L.O_ER]
-                rec[22, k] = out[L.O_EB] + E_still
-                rec[23, k] = out[L.O_EISG]
+                rec[18, k] = out.E_motor_J
+                rec[19, k] = out.E_engine_J
+                rec[20, k] = out.E_viscous_J
+                rec[21, k] = out.E_road_J
+                rec[22, k] = out.E_brake_J + E_still
+                rec[23, k] = out.E_isg_J
     res[R_ERMS] = math.sqrt(err2 / N)
     res[R_TEND] = Tcl
     res[R_SOCEND] = soc
     res[R_NTR] = ntr
-    res[R_STALL] = s[L.S_STALL]
-    res[R_KE1] = 0.5 * Jm * s[L.S_WM] ** 2 + 0.5 * Je * s[L.S_WE] ** 2
+    res[R_STALL] = s.stalled
+    res[R_KE1] = 0.5 * Jm * s.omega_m_rad_s ** 2 + 0.5 * Je * s.omega_e_rad_s ** 2
 
 
 @nb.njit(cache=True)
 def run_cycles_serial(law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, CP, CS, DP, DS, XP, VREF, AREF, VTR,
-                      seed, N, Ts, energies, record, REC, RES, TR) -> None:  # pragma: no cover - compiled
-    """Every scenario's cycle, one after the other."""
+                      seed, N, Ts, energies, record, REC, RES, TR, OUT) -> None:  # pragma: no cover - compiled
+    """Every scenario's cycle, one after the other (``PP``, ``PS``, ``OUT``: the plant's C structs)."""
     cmd = np.empty(C.N_CMD)
-    out = np.empty(L.N_OUT)
+    heat = np.empty(1)
     wk = np.empty(C.N_WORK)
-    pw = np.empty(L.N_WORK)
     for j in range(PP.shape[0]):
         _cycle_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, CP, CS, DP, DS, XP, VREF, AREF, VTR,
-                   seed, N, Ts, energies, record, REC, RES, TR, cmd, out, wk, pw)
+                   seed, N, Ts, energies, record, REC, RES, TR, OUT, cmd, heat, wk)
 
 
 @nb.njit(cache=True, parallel=True)
 def run_cycles(law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, CP, CS, DP, DS, XP, VREF, AREF, VTR,
-               seed, N, Ts, energies, record, REC, RES, TR) -> None:  # pragma: no cover - compiled
+               seed, N, Ts, energies, record, REC, RES, TR, OUT) -> None:  # pragma: no cover - compiled
     """Every scenario's cycle, spread over the cores (``numba.prange``)."""
     for j in nb.prange(PP.shape[0]):
         cmd = np.empty(C.N_CMD)
-        out = np.empty(L.N_OUT)
+        heat = np.empty(1)
         wk = np.empty(C.N_WORK)
-        pw = np.empty(L.N_WORK)
         _cycle_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, CP, CS, DP, DS, XP, VREF, AREF, VTR,
-                   seed, N, Ts, energies, record, REC, RES, TR, cmd, out, wk, pw)
+                   seed, N, Ts, energies, record, REC, RES, TR, OUT, cmd, heat, wk)

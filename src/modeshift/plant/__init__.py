@@ -1,10 +1,11 @@
-"""Plant models: the hybrid driveline of the paper's section 2, compiled per scenario.
+"""Plant models: the hybrid driveline of the paper's section 2, in C (``src/modeshift/csrc/plant``).
 
-* :mod:`.layout`: the packed parameters and state of one scenario;
-* :mod:`.kernels`: exact zero-order-hold integration of the rigid driveline, sensors;
-* :mod:`._compliant`: the driveline with a compliant half-shaft;
-* :mod:`.actuators`: actuator limits and dynamics, the ISG start;
-* :mod:`.step`: one sample of one scenario (the closed loop calls it);
+* ``csrc/include/ms_plant.h``: the parameters, state and outputs of one scenario (C structs);
+* :mod:`.layout`: those structs as numpy structured dtypes, filled from a batch;
+* :mod:`.native`: the C functions as numba sees them; the physics (exact zero-order-hold
+  integration of the rigid and the compliant driveline, sensors);
+* :mod:`.actuators`: actuator limits and dynamics, the ISG start (documentation);
+* :mod:`.thermal`: the clutch's heat and wear;
 * :mod:`.plant`: :class:`Plant`, a batch with ``reset`` / ``step``;
 * :mod:`.reference`: an independent ``solve_ivp`` reference for tests.
 """

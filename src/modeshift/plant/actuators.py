@@ -1,8 +1,8 @@
 """Actuators between the controller's commands and the driveline, compiled per scenario.
 
-Each feature is optional and off in ``paper-2014`` (ideal actuators).  The
-functions act on one scenario's parameter row ``p`` and state row ``s``
-(:mod:`.layout`).
+Each feature is optional and off in ``paper-2014`` (ideal actuators).  The C is
+``src/modeshift/csrc/plant/actuators.c``; it acts on one scenario's parameters and state
+(the structs of :mod:`.layout`) at the start of each sample.
 
 Torque limits (``actuators.limits``)
     * motor: ``|T_m| <= min(T_m,max, P_max / |w_m|)`` (constant torque below the base speed
@@ -28,7 +28,7 @@ First-order lags (``engine_lag_s``, ``motor_lag_s``, ``clutch_lag_s`` = ``tau``)
     (:func:`modeshift.physics.lag_zoh`): ``y(h) = u + (y0 - u) e^{-h/tau}``.  The driveline
     is then driven by the exact *mean* of ``y`` over the sample,
     ``ybar = u + (y0 - u) (tau / h) (1 - e^{-h/tau})``, held over the sample.
-    Why the mean: the driveline integrator (:mod:`.kernels`) is exact for held torques
+    Why the mean: the driveline integrator (``csrc/plant/rigid.c``, ``compliant.c``) is exact for held torques
     and locates the clutch events inside the sample; keeping its torques piecewise
     constant keeps that machinery exact.  For a shaft ``J w' = T - c w`` the speed at
     the end of the sample depends on the torque profile only through
@@ -57,79 +57,4 @@ Stall (every plant)
 
 from __future__ import annotations
 
-import numba as nb
-import numpy as np
-
-from .. import physics
-from . import layout as L
-
-__all__ = ["actuators_apply", "actuators_after_step"]
-
-
-@nb.njit(cache=True, _nrt=False)
-def _clip(x: float, lo: float, hi: float) -> float:
-    return min(max(x, lo), hi)
-
-
-@nb.njit(cache=True, _nrt=False)
-def actuators_apply(p, s, T_m: float, T_c: float, T_e: float, engine_on: bool, h: float) -> tuple[float, float, float]:
-    """Mean motor torque, clutch capacity and engine torque to hold over the next sample.
-
-    ``T_c``'s sign is ignored; the returned capacity ``mu_s F_c R_c >= 0`` (N m).  The
-    limits use the true shaft speeds at the start of the sample (state row ``s``).
-    """
-    wm = s[L.S_WM]
-    we = s[L.S_WE]
-    w_idle = p[L.P_OMIDLE]
-    limits = p[L.P_LIMITS] != 0.0
-    # --- motor: limit, lag
-    u_m = T_m
-    if limits:
-        lim = physics.motor_torque_limit_Nm(p[L.P_TM_MAX], p[L.P_PM_MAX], wm)
-        u_m = _clip(u_m, -lim, lim)
-    Tm_mean, s[L.S_YM] = physics.lag_zoh(s[L.S_YM], u_m, p[L.P_TAU_M], h)
-    # --- clutch: force request, rate limit, lag
-    F_cmd = min(abs(T_c) / p[L.P_K_F], p[L.P_F_MAX])
-    step = p[L.P_RATE_F] * h if p[L.P_RATE_F] > 0.0 else np.inf
-    s[L.S_FIN] = s[L.S_FIN] + _clip(F_cmd - s[L.S_FIN], -step, step)
-    F_mean, s[L.S_F] = physics.lag_zoh(s[L.S_F], s[L.S_FIN], p[L.P_TAU_C], h)
-    cap_mean = p[L.P_K_F] * max(F_mean, 0.0)
-    # --- engine: start, governor, limits, delay, lag
-    running = s[L.S_RUN] != 0.0
-    starting = engine_on and not running
-    if p[L.P_ISG] != 0.0:
-        cranking = starting and we < w_idle
-        running = (running or (starting and not cranking)) and engine_on
-    else:
-        cranking = False
-        running = engine_on
-    s[L.S_RUN] = 1.0 if running else 0.0
-    s[L.S_CRANK] = 1.0 if cranking else 0.0
-    u_e = T_e + p[L.P_K_GOV] * max(w_idle - we, 0.0)
-    if limits:
-        hi = physics.engine_full_load_Nm(p[L.P_TE_PEAK], we) + p[L.P_T_ISG]
-        u_e = _clip(u_e, p[L.P_TE_MIN], hi)
-    if not running:
-        u_e = 0.0
-    d = int(p[L.P_DELAY])
-    if d > 0:
-        out = s[L.S_FIFO]
-        for q in range(d - 1):
-            s[L.S_FIFO + q] = s[L.S_FIFO + q + 1]
-        s[L.S_FIFO + d - 1] = u_e
-        u_e = out if running else 0.0
-    Te_mean, y_e = physics.lag_zoh(s[L.S_YE], u_e, p[L.P_TAU_E], h)
-    s[L.S_YE] = y_e if running else 0.0
-    if not running:
-        Te_mean = 0.0
-    if cranking:
-        Te_mean = p[L.P_T_ISG]  # the ISG cranks at its limit
-    return Tm_mean, cap_mean, Te_mean
-
-
-@nb.njit(cache=True, _nrt=False)
-def actuators_after_step(p, s) -> None:
-    """End of a sample with the actuator model: the ISG start ends at idle."""
-    if s[L.S_CRANK] != 0.0 and s[L.S_WE] >= p[L.P_OMIDLE]:
-        s[L.S_RUN] = 1.0
-        s[L.S_CRANK] = 0.0
+__all__: list[str] = []

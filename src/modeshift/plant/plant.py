@@ -1,23 +1,22 @@
 """The plant of a batch with the Gymnasium-like contract: ``reset(seed) -> Observation``, ``step(command)``.
 
-:class:`Plant` wraps the compiled per-scenario plant (:mod:`.step`) for a batch; the
-closed loop (:mod:`modeshift.simulate`) calls the same compiled functions inside its
-loop.  Physics: paper section 2 (:mod:`.kernels`), optional actuators
-(:mod:`.actuators`) and compliant half-shaft (:mod:`._compliant`).
+:class:`Plant` steps the C plant (``src/modeshift/csrc/plant``, :mod:`.native`) for a batch;
+the closed loop (:mod:`modeshift.simulate`) calls the same C functions inside its loop.
+Physics: paper section 2 (:mod:`.native`), optional actuators (:mod:`.actuators`) and
+compliant half-shaft.  ``params`` and ``state`` are arrays of the C structs
+(:data:`~modeshift.plant.layout.PARAMS_DTYPE`, :data:`~modeshift.plant.layout.STATE_DTYPE`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
+from .. import _core
 from ..scenario import ScenarioBatch
 from ..signals import Command, Mode, Observation, StepInfo
 from . import layout as L
-from .kernels import sensor_reading, vehicle_speed
-from .step import plant_reset, plant_step
 
 __all__ = ["Plant", "PlantTruth"]
 
@@ -44,25 +43,16 @@ class PlantTruth:
     """True where a running engine fell below the stall speed (sticky)."""
 
 
-@nb.njit(cache=True)
-def _batch_reset(P, S) -> None:
-    for j in range(P.shape[0]):
-        plant_reset(P[j], S[j])
+_ffi, _lib = _core.ffi, _core.lib
 
 
-@nb.njit(cache=True)
-def _batch_step(P, S, T_m, T_c, T_e, eng, lk_m, lk_c, lk_e, h, energies, OUT, PW) -> None:
-    for j in range(P.shape[0]):
-        plant_step(P[j], S[j], T_m[j], T_c[j], T_e[j], eng[j], lk_m[j], lk_c[j], lk_e[j], h, energies, OUT[j],
-                   PW[j])
+def _ptr(a: np.ndarray, ctype: str):  # type: ignore[no-untyped-def]
+    return _ffi.from_buffer(ctype, a, require_writable=False)
 
 
-@nb.njit(cache=True)
-def _batch_read(P, S, seed, ym, ye, v) -> None:
-    for j in range(P.shape[0]):
-        ym[j] = sensor_reading(P[j], S[j], 0, seed)
-        ye[j] = sensor_reading(P[j], S[j], 1, seed)
-        v[j] = vehicle_speed(P[j], S[j])
+def _batch_read(P: np.ndarray, S: np.ndarray, seed: int, ym: np.ndarray, ye: np.ndarray, v: np.ndarray) -> None:
+    _lib.ms_plant_read_batch(P.shape[0], _ptr(P, "ms_plant_params[]"), _ptr(S, "ms_plant_state[]"), seed,
+                             _ptr(ym, "double[]"), _ptr(ye, "double[]"), _ptr(v, "double[]"))
 
 
 class Plant:
@@ -82,7 +72,7 @@ class Plant:
     ``sim.engine_idle_at_start``; otherwise the engine is off (``w_e = 0``) until a
     command requests it, when the ISG brings it to idle at once (the paper gives the
     ISG no dynamics; the energy this takes is booked in ``StepInfo.E_isg_J``, see
-    :mod:`.kernels`) or, with ``actuators.isg_start``, cranks it at its torque limit.
+    :mod:`.native`) or, with ``actuators.isg_start``, cranks it at its torque limit.
 
     Examples
     --------
@@ -102,8 +92,7 @@ class Plant:
         self.params = L.plant_parameters(batch)
         self.h = float(batch["sim.sample_time_s"])
         self.energies = bool(energies)
-        self.state = np.zeros((batch.size, L.N_STATE))
-        self._work = np.zeros((batch.size, L.N_WORK))
+        self.state = np.zeros(batch.size, L.STATE_DTYPE)
         self.seed = int(batch["sensors.seed"])
         self._t = 0.0
         self._k = 0
@@ -111,7 +100,7 @@ class Plant:
     @property
     def compliant(self) -> bool:
         """True with a compliant half-shaft (``driveline.shaft_stiffness_Nm_rad > 0``)."""
-        return bool(self.params[0, L.P_KS] > 0)
+        return bool(self.params["k_s_Nm_rad"][0] > 0)
 
     def reset(self, seed: int | None = None) -> Observation:
         """Initial state; returns the first observation.
@@ -127,7 +116,8 @@ class Plant:
         Observation
         """
         self.seed = int(self.batch["sensors.seed"]) if seed is None else int(seed)
-        _batch_reset(self.params, self.state)
+        _lib.ms_plant_reset_batch(self.batch.size, _ptr(self.params, "ms_plant_params[]"),
+                                  _ptr(self.state, "ms_plant_state[]"))
         self._k = 0
         return self._observe(None)
 
@@ -138,17 +128,17 @@ class Plant:
         ym, ye, v = np.empty(n), np.empty(n), np.empty(n)
         _batch_read(self.params, self.state, self.seed, ym, ye, v)
         s = self.state
-        return PlantTruth(s[:, L.S_WM].copy(), s[:, L.S_WE].copy(), s[:, L.S_PH].astype(np.int64), v,
-                          s[:, L.S_TH].copy(), s[:, L.S_WW].copy(), s[:, L.S_F].copy(), s[:, L.S_STALL] != 0.0)
+        return PlantTruth(s["omega_m_rad_s"].copy(), s["omega_e_rad_s"].copy(), s["phase"].astype(np.int64), v,
+                          s["twist_rad"].copy(), s["omega_wheel_rad_s"].copy(), s["F_c_N"].copy(), s["stalled"] != 0)
 
     def _observe(self, info: StepInfo | None) -> Observation:
         n = self.batch.size
         ym, ye, v = np.empty(n), np.empty(n), np.empty(n)
         _batch_read(self.params, self.state, self.seed, ym, ye, v)
         s = self.state
-        terminated = ~(np.isfinite(s[:, L.S_WM]) & np.isfinite(s[:, L.S_WE]))
-        extra = {"omega_m_rad_s": s[:, L.S_WM].copy(), "omega_e_rad_s": s[:, L.S_WE].copy(), "v_m_s": v,
-                 "phase": s[:, L.S_PH].astype(np.int64), "stalled": s[:, L.S_STALL] != 0.0}
+        terminated = ~(np.isfinite(s["omega_m_rad_s"]) & np.isfinite(s["omega_e_rad_s"]))
+        extra = {"omega_m_rad_s": s["omega_m_rad_s"].copy(), "omega_e_rad_s": s["omega_e_rad_s"].copy(), "v_m_s": v,
+                 "phase": s["phase"].astype(np.int64), "stalled": s["stalled"] != 0}
         return Observation(self._k * self.h, ym, ye, terminated, info, extra)
 
     def hold(self, T_m_Nm: np.ndarray, T_c_Nm: np.ndarray, T_e_Nm: np.ndarray, engine_on: np.ndarray,
@@ -195,17 +185,24 @@ class Plant:
         n = self.batch.size
         nan = np.full(n, np.nan)
         lk = command.lockup if command.lockup is not None else (nan, nan, nan)
-        out = np.zeros((n, L.N_OUT))
-        f = np.ascontiguousarray
-        _batch_step(self.params, self.state, f(command.T_m_Nm, float), f(command.T_c_Nm, float),
-                    f(command.T_e_Nm, float), f(command.engine_on, np.bool_), f(lk[0], float), f(lk[1], float),
-                    f(lk[2], float), self.h, self.energies, out, self._work)
+        out = np.zeros(n, L.OUT_DTYPE)
+
+        def f(a, dtype):  # type: ignore[no-untyped-def]
+            return _ptr(np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=dtype), (n,))),
+                        "uint8_t[]" if dtype is np.uint8 else "double[]")
+
+        _lib.ms_plant_step_batch(n, _ptr(self.params, "ms_plant_params[]"), _ptr(self.state, "ms_plant_state[]"),
+                                 f(command.T_m_Nm, float), f(command.T_c_Nm, float), f(command.T_e_Nm, float),
+                                 f(np.asarray(command.engine_on, dtype=bool), np.uint8), f(lk[0], float),
+                                 f(lk[1], float), f(lk[2], float), self.h, int(self.energies),
+                                 _ptr(out, "ms_plant_out[]"))
         self._k += 1
         info = StepInfo(
-            T_m_Nm=out[:, L.O_TM], T_e_Nm=out[:, L.O_TE], T_c_Nm=out[:, L.O_TC], W_fric_J=out[:, L.O_WF],
-            t_lock_s=out[:, L.O_TLOCK], t_break_s=out[:, L.O_TBREAK], E_motor_J=out[:, L.O_EM],
-            E_engine_J=out[:, L.O_EE], E_viscous_J=out[:, L.O_EV], E_road_J=out[:, L.O_ER],
-            E_isg_J=out[:, L.O_EISG], event_budget=out[:, L.O_BUDGET] != 0.0,
+            T_m_Nm=out["T_m_Nm"].copy(), T_e_Nm=out["T_e_Nm"].copy(), T_c_Nm=out["T_c_Nm"].copy(),
+            W_fric_J=out["W_fric_J"].copy(), t_lock_s=out["t_lock_s"].copy(), t_break_s=out["t_break_s"].copy(),
+            E_motor_J=out["E_motor_J"].copy(), E_engine_J=out["E_engine_J"].copy(),
+            E_viscous_J=out["E_viscous_J"].copy(), E_road_J=out["E_road_J"].copy(), E_isg_J=out["E_isg_J"].copy(),
+            event_budget=out["event_budget"] != 0,
         )
         obs = self._observe(info)
         return Observation(obs.t_s, obs.omega_m_rad_s, obs.omega_e_rad_s, obs.terminated | info.event_budget, info,

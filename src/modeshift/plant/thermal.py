@@ -7,7 +7,7 @@ Thermal model (one node: the plates that take the friction heat)::
 with ``C`` the plates' heat capacity (``clutch.heat_capacity_J_K``), ``G`` the conductance to the housing
 (``clutch.cooling_W_K``, convection), ``T_h`` the housing temperature (``clutch.housing_temp_C``) and
 ``P_f`` the friction power.  The plant integrates the friction work ``W_sl`` of eq. (31) exactly over each
-sample (:mod:`.kernels`); the heat enters as its mean power ``P_f = W_sl / h`` held over the sample, and the
+sample (:mod:`.native`); the heat enters as its mean power ``P_f = W_sl / h`` held over the sample, and the
 node is integrated exactly for that held input (zero-order hold)::
 
     T(h) = T_inf + (T(0) - T_inf) exp(-G h / C),   T_inf = T_h + P_f / G
@@ -21,13 +21,14 @@ Wear (energy-based, Archard-like): the facing volume worn over a sample is
 growing linearly by ``beta`` (``clutch.wear_temp_gain_per_K``) above ``T_ref`` (``clutch.wear_temp_ref_C``),
 ``T_bar`` the sample's mean of the start and end temperatures; the worn depth is ``V / A`` with the facing
 area ``A`` (``clutch.facing_area_m2``).
+
+The C is ``src/modeshift/csrc/plant/thermal.c``; the drive-cycle loop calls it from compiled code
+(:mod:`.native`), the functions below from Python.
 """
 
 from __future__ import annotations
 
-import math
-
-import numba as nb
+from .. import _core
 
 __all__ = ["thermal_decay", "clutch_thermal_step", "wear_step"]
 
@@ -44,26 +45,20 @@ def thermal_decay(heat_capacity_J_K: float, cooling_W_K: float, h_s: float) -> f
     h_s : float
         Sample time, s.
     """
-    return math.exp(-cooling_W_K * h_s / heat_capacity_J_K)
+    return float(_core.lib.ms_thermal_decay(heat_capacity_J_K, cooling_W_K, h_s))
 
 
-@nb.njit(cache=True, _nrt=False)
 def clutch_thermal_step(T_C: float, W_J: float, h_s: float, C_J_K: float, G_W_K: float, T_h_C: float,
                         decay: float) -> tuple[float, float]:
     """Plate temperature after a sample with friction work ``W_J``, and the heat given to the housing (J).
 
     ``decay`` is :func:`thermal_decay` of the same ``C``, ``G``, ``h``.
     """
-    if G_W_K == 0.0:
-        T1 = T_C + W_J / C_J_K
-    else:
-        T_inf = T_h_C + (W_J / h_s) / G_W_K
-        T1 = T_inf + (T_C - T_inf) * decay
-    return T1, W_J - C_J_K * (T1 - T_C)
+    heat = _core.ffi.new("double *")
+    T1 = _core.lib.ms_clutch_thermal_step(T_C, W_J, h_s, C_J_K, G_W_K, T_h_C, decay, heat)
+    return float(T1), float(heat[0])
 
 
-@nb.njit(cache=True, _nrt=False)
 def wear_step(W_J: float, T0_C: float, T1_C: float, k_mm3_J: float, T_ref_C: float, beta_per_K: float) -> float:
     """Facing volume worn over a sample, mm^3 (module docstring)."""
-    T_bar = 0.5 * (T0_C + T1_C)
-    return k_mm3_J * (1.0 + beta_per_K * max(0.0, T_bar - T_ref_C)) * W_J
+    return float(_core.lib.ms_wear_step(W_J, T0_C, T1_C, k_mm3_J, T_ref_C, beta_per_K))

@@ -99,7 +99,8 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
     Ts, N = _horizon(batch)
     B = batch.size
     PP = PL.plant_parameters(batch)
-    PS = np.zeros((B, PL.N_STATE))
+    PS = np.zeros(B, PL.STATE_DTYPE)
+    OUT = np.zeros(B, PL.OUT_DTYPE)
     v = batch.values
     DRV = np.ascontiguousarray(np.stack([v["driver.T_dem0_Nm"], v["driver.demand_rate_Nm_s"],
                                          v["driver.T_dem_max_Nm"]], axis=1))
@@ -126,7 +127,7 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
                     strat.law_int[j, 0] = calls.add(law.python_solver(j))
             run = loop.run_compiled if (B >= PARALLEL_MIN_BATCH and not python_solver) else loop.run_compiled_serial
             run(*strat.kinds, strat.params, strat.state, law.params, strat.law_state, strat.law_int, PP, PS, DRV,
-                seed_, N, Ts, energies, record, post, post_x, sos, REC, REC1, MSt, INFO, RES)
+                seed_, N, Ts, energies, record, post, post_x, sos, REC, REC1, MSt, INFO, RES, OUT)
             cnt = getattr(law, "counters", None)
             if cnt is not None:
                 counters = cnt(strat.law_state)
@@ -137,7 +138,7 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
             pack_bounds(batch, SP)  # the command checks' bounds
             handle = calls.add(_PythonStrategy(strat))
             loop.run_python(handle, SP, PP, PS, DRV, seed_, N, Ts, energies, record, post, post_x, sos, REC, REC1,
-                            MSt, INFO, RES)
+                            MSt, INFO, RES, OUT)
     metrics = {k: RES[:, i].copy() for i, k in enumerate(METRIC_KEYS)}
     ext = {
         "vdv_m_s175": RES[:, MS.R_VDV].copy(), "vdv_wd_m_s175": RES[:, MS.R_VDVWD].copy(),

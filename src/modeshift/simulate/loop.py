@@ -2,7 +2,7 @@
 
 One loop source steps any batch.  For a built-in (compiled) strategy each scenario runs
 its whole horizon in compiled code -- sensors, strategy (:func:`~modeshift.control.pipeline.strategy_step`),
-plant (:func:`~modeshift.plant.step.plant_step`), metrics (:mod:`modeshift.metrics.stream`)
+plant (the C plant, :mod:`modeshift.plant.native`), metrics (:mod:`modeshift.metrics.stream`)
 -- and the scenarios of a batch are spread over the cores (``numba.prange``).  A
 strategy written in Python (an object with ``reset``/``step``) is stepped by the same
 per-sample functions, sample by sample for the whole batch, with one call into Python
@@ -39,9 +39,7 @@ from ..metrics.stream import (
     metrics_reset,
     metrics_result,
 )
-from ..plant import layout as L
-from ..plant.kernels import sensor_reading, vehicle_speed
-from ..plant.step import plant_reset, plant_step
+from ..plant.native import address_of, plant_reset, plant_step, sensor_reading, vehicle_speed
 from ..signals import Mode
 
 __all__ = ["run_compiled", "run_python", "STATUS_NAMES", "N_REC", "N_REC1"]
@@ -76,26 +74,27 @@ def demand(drv, t: float) -> float:
 @nb.njit(cache=True, _nrt=False)
 def sense(p, s, drv, seed, t):
     """``(T_dem, measured w_m, measured w_e)`` at the start of a sample."""
-    return demand(drv, t), sensor_reading(p, s, 0, seed), sensor_reading(p, s, 1, seed)
+    pa, sa = address_of(p), address_of(s)
+    return demand(drv, t), sensor_reading(pa, sa, 0, seed), sensor_reading(pa, sa, 1, seed)
 
 
 @nb.njit(cache=True, _nrt=False)
 def start(p, s, ms, info, rec1, record) -> None:
     """Initial state of one scenario's plant and accumulator (the plant's reset)."""
-    plant_reset(p, s)
+    plant_reset(address_of(p), address_of(s))
     metrics_reset(ms)
     info[:] = 0.0
     info[I_FAIL_T] = np.nan
-    info[I_MIN_V] = vehicle_speed(p, s)
+    info[I_MIN_V] = vehicle_speed(address_of(p), address_of(s))
     if record:
-        rec1[R1_WM, 0] = s[L.S_WM]
-        rec1[R1_WE, 0] = s[L.S_WE]
+        rec1[R1_WM, 0] = s.omega_m_rad_s
+        rec1[R1_WE, 0] = s.omega_e_rad_s
         rec1[R1_V, 0] = info[I_MIN_V]
 
 
 @nb.njit(cache=True, _nrt=False)
 def advance(p, s, sp, ms, info, k, t, Ts, ym, ye, Td, cmd, energies, record, rec, rec1, post, post_x, sos,
-            out, wk, pw) -> bool:  # noqa: C901
+            out, wk) -> bool:  # noqa: C901
     """Apply the command over sample ``k`` and book everything; False once the run cannot go on."""
     mode = int(cmd[C.C_MODE])
     if not (math.isfinite(cmd[C.C_TM]) and math.isfinite(cmd[C.C_TC]) and math.isfinite(cmd[C.C_TE])):
@@ -107,41 +106,42 @@ def advance(p, s, sp, ms, info, k, t, Ts, ym, ye, Td, cmd, energies, record, rec
                     sp[C.SP_DEADBAND], COMMAND_TOL_NM)
     rated_bounds(sp, ym, ye, wk, C.W_CLO, C.W_CHI)
     metrics_envelope(ms, wk, C.W_CLO, C.W_CHI, cmd[C.C_TM], cmd[C.C_TC], cmd[C.C_TE], COMMAND_TOL_NM)
-    v0 = vehicle_speed(p, s)
-    plant_step(p, s, cmd[C.C_TM], cmd[C.C_TC], cmd[C.C_TE], cmd[C.C_ENG] != 0.0, cmd[C.C_LKM], cmd[C.C_LKC],
-               cmd[C.C_LKE], Ts, energies, out, pw)
-    if out[L.O_BUDGET] != 0.0:
+    pa, sa = address_of(p), address_of(s)
+    v0 = vehicle_speed(pa, sa)
+    plant_step(pa, sa, cmd[C.C_TM], cmd[C.C_TC], cmd[C.C_TE], 1 if cmd[C.C_ENG] != 0.0 else 0, cmd[C.C_LKM],
+               cmd[C.C_LKC], cmd[C.C_LKE], Ts, 1 if energies else 0, address_of(out))
+    if out.event_budget != 0:
         info[I_STATUS] = ST_EVENT_BUDGET
         info[I_FAIL_T] = t + Ts
         return False
-    if not (math.isfinite(s[L.S_WM]) and math.isfinite(s[L.S_WE])):
+    if not (math.isfinite(s.omega_m_rad_s) and math.isfinite(s.omega_e_rad_s)):
         info[I_STATUS] = ST_BAD_STATE
         info[I_FAIL_T] = t + Ts
         return False
-    v1 = vehicle_speed(p, s)
+    v1 = vehicle_speed(pa, sa)
     info[I_MIN_V] = min(info[I_MIN_V], v1)
     a = (v1 - v0) / Ts
-    metrics_add(ms, t, Ts, mode, int(s[L.S_PH]), out[L.O_TLOCK], a, out[L.O_WF], Td, out[L.O_TM] + out[L.O_TC],
+    metrics_add(ms, t, Ts, mode, int(s.phase), out.t_lock_s, a, out.W_fric_J, Td, out.T_m_Nm + out.T_c_Nm,
                 post, post_x, sos)
     if record:
         rec[R_MODE, k] = mode
-        rec[R_PHASE, k] = s[L.S_PH]
+        rec[R_PHASE, k] = s.phase
         rec[R_WREF, k] = cmd[C.C_WREF]
         rec[R_TDEM, k] = Td
-        rec[R_TM, k] = out[L.O_TM]
+        rec[R_TM, k] = out.T_m_Nm
         rec[R_TCCMD, k] = cmd[C.C_TC]
-        rec[R_TC, k] = out[L.O_TC]
-        rec[R_TE, k] = out[L.O_TE]
-        rec[R_TLOCK, k] = out[L.O_TLOCK]
-        rec[R_WF, k] = out[L.O_WF]
+        rec[R_TC, k] = out.T_c_Nm
+        rec[R_TE, k] = out.T_e_Nm
+        rec[R_TLOCK, k] = out.t_lock_s
+        rec[R_WF, k] = out.W_fric_J
         if energies:
-            rec[R_EM, k] = out[L.O_EM]
-            rec[R_EE, k] = out[L.O_EE]
-            rec[R_EV, k] = out[L.O_EV]
-            rec[R_ER, k] = out[L.O_ER]
-            rec[R_EISG, k] = out[L.O_EISG]
-        rec1[R1_WM, k + 1] = s[L.S_WM]
-        rec1[R1_WE, k + 1] = s[L.S_WE]
+            rec[R_EM, k] = out.E_motor_J
+            rec[R_EE, k] = out.E_engine_J
+            rec[R_EV, k] = out.E_viscous_J
+            rec[R_ER, k] = out.E_road_J
+            rec[R_EISG, k] = out.E_isg_J
+        rec1[R1_WM, k + 1] = s.omega_m_rad_s
+        rec1[R1_WE, k + 1] = s.omega_e_rad_s
         rec1[R1_V, k + 1] = v1
     return True
 
@@ -153,7 +153,7 @@ def finish(p, s, ms, info, Ts, res) -> None:
         res[:] = np.nan
         return
     metrics_result(ms, 0.0, Ts, res)
-    info[I_STALLED] = s[L.S_STALL]
+    info[I_STALLED] = s.stalled
     info[I_ROLLED] = 1.0 if info[I_MIN_V] < 0.0 else 0.0
     if info[I_ROLLED] != 0.0:
         info[I_STATUS] = ST_ROLLED_BACK
@@ -167,14 +167,13 @@ def finish(p, s, ms, info, Ts, res) -> None:
 
 @nb.njit(cache=True, _nrt=False)
 def _run_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, DRV, seed, N, Ts, energies, record, post,
-             post_x, sos, REC, REC1, MS, INFO, RES, cmd, out, wk, pw) -> None:  # pragma: no cover - compiled
-    """Scenario ``j`` of a batch over its whole horizon; ``cmd``, ``out``, ``wk``, ``pw`` are the caller's scratch."""
+             post_x, sos, REC, REC1, MS, INFO, RES, OUT, cmd, wk) -> None:  # pragma: no cover - compiled
+    """Scenario ``j`` of a batch over its whole horizon; ``cmd`` and ``wk`` are the caller's scratch."""
     # compiled without the reference-counting runtime: no sample allocates, so none is needed
-    sp, ss, lp, ls, p, s, drv, ms, info = SP[j], SS[j], LP[j], LS[j], PP[j], PS[j], DRV[j], MS[j], INFO[j]
+    sp, ss, lp, ls, p, s, drv, ms, info, out = SP[j], SS[j], LP[j], LS[j], PP[j], PS[j], DRV[j], MS[j], INFO[j], OUT[j]
     rec = REC[j] if record else REC[0]
     rec1 = REC1[j] if record else REC1[0]
     wk[:] = 0.0  # the scratch starts clean for every scenario
-    pw[:] = 0.0
     start(p, s, ms, info, rec1, record)
     strategy_reset(law_kind, est_kind, sp, ss, lp, ls)
     for k in range(N):
@@ -182,7 +181,7 @@ def _run_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, DRV, s
         Td, ym, ye = sense(p, s, drv, seed, t)
         strategy_step(law_kind, est_kind, lim_kind, sp, ss, lp, ls, LI, j, t, ym, ye, Td, cmd, wk)
         if not advance(p, s, sp, ms, info, k, t, Ts, ym, ye, Td, cmd, energies, record, rec, rec1, post, post_x,
-                       sos, out, wk, pw):
+                       sos, out, wk):
             break
     finish(p, s, ms, info, Ts, RES[j])
 
@@ -190,37 +189,34 @@ def _run_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, DRV, s
 # Two drivers over the same scenario function.  They must be two Python functions: numba's
 # cache keys a compiled function by its source and signature, not by ``parallel=``, so one
 # function compiled twice would load the serial machine code for the parallel driver.
+# ``PP``, ``PS`` and ``OUT`` are arrays of the plant's C structs (:mod:`modeshift.plant.layout`).
 @nb.njit(cache=True)
 def run_compiled_serial(law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, DRV, seed, N, Ts, energies, record,
-                        post, post_x, sos, REC, REC1, MS, INFO, RES) -> None:  # pragma: no cover - compiled
+                        post, post_x, sos, REC, REC1, MS, INFO, RES, OUT) -> None:  # pragma: no cover - compiled
     """The loop over a batch, one scenario after the other (a batch of one, or a Python solver inside)."""
     # the scratch, allocated once for the whole batch
     cmd = np.empty(C.N_CMD)
-    out = np.empty(L.N_OUT)
     wk = np.empty(C.N_WORK)
-    pw = np.empty(L.N_WORK)
     for j in range(PP.shape[0]):
         _run_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, DRV, seed, N, Ts, energies, record,
-                 post, post_x, sos, REC, REC1, MS, INFO, RES, cmd, out, wk, pw)
+                 post, post_x, sos, REC, REC1, MS, INFO, RES, OUT, cmd, wk)
 
 
 @nb.njit(cache=True, parallel=True)
 def run_compiled(law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, DRV, seed, N, Ts, energies, record,
-                 post, post_x, sos, REC, REC1, MS, INFO, RES) -> None:  # pragma: no cover - compiled
+                 post, post_x, sos, REC, REC1, MS, INFO, RES, OUT) -> None:  # pragma: no cover - compiled
     """The loop over a batch, the scenarios spread over the cores (``numba.prange``)."""
     for j in nb.prange(PP.shape[0]):
         # the scenario's scratch (a per-thread row would need the thread id, which cannot be cached)
         cmd = np.empty(C.N_CMD)
-        out = np.empty(L.N_OUT)
         wk = np.empty(C.N_WORK)
-        pw = np.empty(L.N_WORK)
         _run_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, DRV, seed, N, Ts, energies, record,
-                 post, post_x, sos, REC, REC1, MS, INFO, RES, cmd, out, wk, pw)
+                 post, post_x, sos, REC, REC1, MS, INFO, RES, OUT, cmd, wk)
 
 
 @nb.njit(cache=True)
 def run_python(handle, SP, PP, PS, DRV, seed, N, Ts, energies, record, post, post_x, sos, REC, REC1, MS, INFO,
-               RES) -> None:  # pragma: no cover - compiled
+               RES, OUT) -> None:  # pragma: no cover - compiled
     """The loop for a strategy written in Python: the same per-sample functions, the batch sample by sample.
 
     ``handle`` names the strategy in :mod:`modeshift.control.pycall`'s table.  ``SP`` holds
@@ -228,9 +224,7 @@ def run_python(handle, SP, PP, PS, DRV, seed, N, Ts, energies, record, post, pos
     """
     B = PP.shape[0]
     cmd = np.empty((B, C.N_CMD))
-    out = np.empty(L.N_OUT)
     wk = np.zeros(C.N_WORK)
-    pw = np.zeros(L.N_WORK)
     alive = np.ones(B, dtype=np.bool_)
     for j in range(B):
         start(PP[j], PS[j], MS[j], INFO[j], REC1[j] if record else REC1[0], record)
@@ -247,7 +241,7 @@ def run_python(handle, SP, PP, PS, DRV, seed, N, Ts, energies, record, post, pos
             if alive[j]:
                 alive[j] = advance(PP[j], PS[j], SP[j], MS[j], INFO[j], k, t, Ts, ym[j], ye[j], Td[j], cmd[j],
                                    energies, record, REC[j] if record else REC[0], REC1[j] if record else REC1[0],
-                                   post, post_x, sos, out, wk, pw)
+                                   post, post_x, sos, OUT[j], wk)
     for j in range(B):
         finish(PP[j], PS[j], MS[j], INFO[j], Ts, RES[j])
 

@@ -1,0 +1,84 @@
+"""The cffi build of ``modeshift._core``: the package's C sources, compiled when the package is installed.
+
+``setup.py`` names this file in ``cffi_modules``; setuptools' ``build_ext`` (run by ``pip install`` and
+``pip install -e .``) then compiles every ``*.c`` below ``plant/`` (and the other concept folders listed in
+:data:`CONCEPTS`) into one extension module.  The binding's declarations are the headers in ``include/``
+themselves (their struct definitions, integer ``#define`` constants and prototypes), so each struct is
+written once.  The C is compiled with ``-ffp-contract=off`` and without ``-ffast-math``: every floating-point
+operation happens in the order the source writes it.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from cffi import FFI
+
+HERE = Path(__file__).resolve().parent
+CONCEPTS = ("plant",)
+"""The folders of C sources compiled into ``modeshift._core``."""
+HEADERS = ("ms_plant.h",)
+"""The public headers in ``include/`` whose declarations the binding exposes."""
+CFLAGS = ["-O2", "-std=c11", "-ffp-contract=off", "-fno-fast-math", "-D_DEFAULT_SOURCE"]
+
+_DEFINE = re.compile(r"^#define\s+[A-Za-z_]\w*\s+-?\d+\s*$")
+
+
+def declarations(header: Path) -> str:
+    """The text of ``header`` that cffi's declaration parser takes: without preprocessor lines, except integer
+    ``#define`` constants."""
+    lines = []
+    for line in header.read_text().splitlines():
+        stripped = line.strip()
+        if stripped.startswith("#") and not _DEFINE.match(stripped):
+            continue
+        lines.append(line)
+    return "\n".join(lines)
+
+
+def make_builder(absolute: bool = False) -> FFI:
+    """The cffi builder of ``modeshift._core``.
+
+    Parameters
+    ----------
+    absolute : bool
+        Name the sources by absolute paths (a build outside setuptools, which wants them relative to the
+        project root).
+    """
+    root = HERE.parents[2]
+
+    def name(p: Path) -> str:
+        return str(p if absolute else p.relative_to(root))
+
+    ffi = FFI()
+    ffi.cdef("\n".join(declarations(HERE / "include" / h) for h in HEADERS))
+    ffi.set_source(
+        "modeshift._core",
+        "\n".join(f'#include "{h}"' for h in HEADERS),
+        sources=sorted(name(p) for c in CONCEPTS for p in (HERE / c).glob("*.c")),
+        include_dirs=[name(HERE / "include")] + [name(HERE / c) for c in CONCEPTS],
+        extra_compile_args=CFLAGS,
+        libraries=["m"],
+    )
+    return ffi
+
+
+ffibuilder = make_builder()
+
+def build_in_place() -> Path:
+    """Compile the module next to the package's sources (a checkout used through ``PYTHONPATH``); returns its path.
+
+    The same build as the install's, without setuptools' project configuration: ``python
+    src/modeshift/csrc/build_core.py`` from the project root.
+    """
+    import shutil
+
+    built = Path(make_builder(absolute=True).compile(tmpdir=str(HERE.parents[2] / "build" / "core")))
+    target = HERE.parent / built.name
+    shutil.copy2(built, target)
+    return target
+
+
+if __name__ == "__main__":
+    print(build_in_place())

@@ -1,0 +1,294 @@
+/* Driveline with a compliant half-shaft, integrated exactly between samples (one scenario, one sample).
+ *
+ * States, in motor-shaft and wheel coordinates: w_m (motor side, J_1 = J_m + J_c + J_gb), w_e (engine side,
+ * J'_e), th (half-shaft twist at the wheel, th' = w_m / i - w_w), w_w (wheel, J_w = m R^2).  With the shaft
+ * torque at the wheel T_s = k th + d (w_m / i - w_w):
+ *   J_1 w_m' = T_m + T_c - b_m w_m - T_s / i,  J'_e w_e' = T_e - b_e w_e - T_c,  J_w w_w' = T_s - T_load(w_w);
+ * locked: w_m = w_e with inertia J_1 + J'_e.  Between events the system is linear with held inputs,
+ * z' = G z for z = [w_m, w_e, th, w_w, int w_m, int w_e, int th, int w_w, 1], so z(t) = expm(G t) z(0)
+ * exactly; expm by scaling and squaring of a degree-18 Taylor polynomial.  Events -- the slip reaching
+ * zero, the needed clutch torque of the locked driveline leaving +-mu_l F_c R_c -- are bracketed on 16
+ * substeps per sample and located by bisection to 1e-13 of a sample.  k_2 is linearised about the speed at
+ * the start of each segment.
+ */
+#include <math.h>
+#include <string.h>
+#include "ms_plant_internal.h"
+
+#define NZ 9
+#define N_SUB 16
+#define NM (NZ * NZ)
+
+typedef struct {
+    double G[NM], X[NM], E[NM], T[NM], TMP[NM], EDT[NM];
+} work;
+
+/* c = a @ b, 9 x 9 row-major (c aliases neither) */
+static void matmul(const double *a, const double *b, double *c) {
+    for (int r = 0; r < NZ; r++) {
+        for (int q = 0; q < NZ; q++) {
+            double acc = 0.0;
+            for (int k = 0; k < NZ; k++) acc += a[NZ * r + k] * b[NZ * k + q];
+            c[NZ * r + q] = acc;
+        }
+    }
+}
+
+/* y = a @ x (y aliases neither) */
+static void matvec(const double *a, const double *x, double *y) {
+    for (int r = 0; r < NZ; r++) {
+        double acc = 0.0;
+        for (int k = 0; k < NZ; k++) acc += a[NZ * r + k] * x[k];
+        y[r] = acc;
+    }
+}
+
+/* dst = expm(G t): scaling and squaring of a degree-18 Taylor polynomial (the result is also left in w->E) */
+static void expm_t(work *w, double t, double *dst) {
+    double norm = 0.0;
+    for (int r = 0; r < NZ; r++) {
+        double acc = 0.0;
+        for (int c = 0; c < NZ; c++) acc += fabs(w->G[NZ * r + c] * t);
+        norm = ms_max(norm, acc);
+    }
+    int sq = 0;
+    if (norm > 0.5) sq = (int)ceil(log2(norm / 0.5));
+    double scale = t / pow(2.0, (double)sq);
+    for (int q = 0; q < NM; q++) {
+        w->X[q] = w->G[q] * scale;
+        w->E[q] = 0.0;
+        w->T[q] = 0.0;
+    }
+    for (int r = 0; r < NZ; r++) {
+        w->E[NZ * r + r] = 1.0;
+        w->T[NZ * r + r] = 1.0;
+    }
+    for (int k = 1; k < 19; k++) {
+        matmul(w->T, w->X, w->TMP);
+        for (int q = 0; q < NM; q++) {
+            w->T[q] = w->TMP[q] / k;
+            w->E[q] += w->T[q];
+        }
+    }
+    for (int i = 0; i < sq; i++) {
+        matmul(w->E, w->E, w->TMP);
+        for (int q = 0; q < NM; q++) w->E[q] = w->TMP[q];
+    }
+    if (dst != w->E) {
+        for (int q = 0; q < NM; q++) dst[q] = w->E[q];
+    }
+}
+
+static void generator(work *w, int ph, double Tm, double Tc, double Te, const ms_plant_params *p, double ww0) {
+    const double J1 = p->J_1_kg_m2, Je = p->J_e_kg_m2, Jw = p->J_w_kg_m2;
+    const double bm = p->b_m_Nms_rad, be = p->b_e_Nms_rad, i = p->gear_ratio, k = p->k_s_Nm_rad, d = p->d_s_Nms_rad;
+    const double Lc = p->L0_wheel_Nm - p->k2_wheel_Nms2_rad2 * ww0 * fabs(ww0); /* linearised road load about ww0 */
+    const double c = p->a1_Nms_rad + 2.0 * p->k2_wheel_Nms2_rad2 * fabs(ww0);
+    double *G = w->G;
+    for (int q = 0; q < NM; q++) G[q] = 0.0;
+#define GG(r, q) G[NZ * (r) + (q)]
+    if (ph == MS_LOCKED) {
+        double Jt = J1 + Je;
+        GG(0, 0) = -(bm + be) / Jt - d / (i * i * Jt);
+        GG(0, 2) = -k / (i * Jt);
+        GG(0, 3) = d / (i * Jt);
+        GG(0, 8) = (Tm + Te) / Jt;
+        for (int cc = 0; cc < NZ; cc++) GG(1, cc) = GG(0, cc);
+    } else {
+        GG(0, 0) = -bm / J1 - d / (i * i * J1);
+        GG(0, 2) = -k / (i * J1);
+        GG(0, 3) = d / (i * J1);
+        GG(0, 8) = (Tm + Tc) / J1;
+        GG(1, 1) = -be / Je;
+        GG(1, 8) = (Te - Tc) / Je;
+    }
+    GG(2, 0) = 1.0 / i;
+    GG(2, 3) = -1.0;
+    GG(3, 0) = d / (i * Jw);
+    GG(3, 2) = k / Jw;
+    GG(3, 3) = -d / Jw - c / Jw;
+    GG(3, 8) = -Lc / Jw;
+    for (int q = 0; q < 4; q++) GG(4 + q, q) = 1.0;
+#undef GG
+}
+
+/* clutch torque (motor side) the locked driveline needs: T_e - b_e w - J_e w', state z */
+static double needed(const double *z, double Tm, double Te, const ms_plant_params *p) {
+    const double J1 = p->J_1_kg_m2, Je = p->J_e_kg_m2;
+    const double bm = p->b_m_Nms_rad, be = p->b_e_Nms_rad, i = p->gear_ratio, k = p->k_s_Nm_rad, d = p->d_s_Nms_rad;
+    double wm = z[0];
+    double Ts = k * z[2] + d * (wm / i - z[3]);
+    double wdot = (Tm + Te - (bm + be) * wm - Ts / i) / (J1 + Je);
+    return Te - be * wm - Je * wdot;
+}
+
+void ms_compliant_step(const ms_plant_params *p, ms_plant_state *s, double T_m, double T_e, double T_c_cmd,
+                       int eng_cmd, double T_m_lk, double T_c_lk, double T_e_lk, double h, int energies,
+                       ms_plant_out *out) {
+    work wk;
+    work *w = &wk;
+    double z[NZ], zs[NZ], zn[NZ], zm[NZ], z1[NZ], zq[NZ];
+    double cap_k = ms_min(fabs(T_c_cmd), p->cap_max_Nm);
+    double cap_s = cap_k * p->mu_ratio;
+    double Tm = T_m;
+    double E_isg = 0.0;
+    if (eng_cmd && s->engine_on == 0) {
+        s->engine_on = 1;
+        if (s->omega_e_rad_s < p->omega_idle_rad_s) {
+            E_isg = 0.5 * p->J_e_kg_m2 * (p->omega_idle_rad_s * p->omega_idle_rad_s - s->omega_e_rad_s * s->omega_e_rad_s);
+            s->omega_e_rad_s = p->omega_idle_rad_s;
+        }
+    }
+    if (!eng_cmd) s->engine_on = 0;
+    int eng_on = s->engine_on != 0;
+    double Te = eng_on ? T_e : 0.0;
+    for (int q = 0; q < NZ; q++) z[q] = 0.0;
+    z[0] = s->omega_m_rad_s;
+    z[1] = s->omega_e_rad_s;
+    z[2] = s->twist_rad;
+    z[3] = s->omega_wheel_rad_s;
+    z[8] = 1.0;
+    int ph = s->phase;
+    int sd = s->slip_sign;
+    if (cap_k == 0.0) {
+        ph = MS_OPEN;
+    } else if (ph == MS_OPEN) {
+        double s0 = z[1] - z[0];
+        if (s0 != 0.0) {
+            ph = MS_SLIP;
+            sd = s0 > 0.0 ? 1 : -1;
+        } else {
+            ph = MS_LOCKED;
+        }
+    }
+    if (ph == MS_LOCKED) z[1] = z[0];
+    double t_lock = NAN, t_break = NAN;
+    double Wf = 0.0, IntTc = 0.0, IntTm = 0.0, IntTe = 0.0;
+    double Em = 0.0, Ee = 0.0, Ev = 0.0, Er = 0.0;
+    int armed = !isnan(T_c_lk);
+    double t_done = 0.0, cap_int = 0.0;
+    for (int seg = 0; seg < 12; seg++) {
+        double rem = h - t_done;
+        if (rem <= 1e-15 * h) break;
+        double Tc = ph == MS_SLIP ? sd * cap_k : 0.0;
+        generator(w, ph, Tm, Tc, Te, p, z[3]);
+        double dt = rem / N_SUB;
+        expm_t(w, dt, w->EDT);
+        for (int q = 0; q < NZ; q++) zs[q] = z[q];
+        double t_ev = rem;
+        int event = 0; /* 1: slip zero, 2: break-away */
+        double tb = 0.0;
+        for (int sub = 0; sub < N_SUB; sub++) {
+            matvec(w->EDT, zs, zn);
+            int hit = 0;
+            if (ph == MS_SLIP) {
+                double s1 = zn[1] - zn[0];
+                hit = s1 == 0.0 || (s1 > 0.0) != (sd > 0);
+            } else if (ph == MS_OPEN && armed && zs[1] != zs[0]) {
+                /* open clutch with an armed lock-up: the synchronisation trigger fires */
+                double s1 = zn[1] - zn[0];
+                hit = s1 == 0.0 || (s1 > 0.0) != (zs[1] > zs[0]);
+            } else if (ph == MS_LOCKED) {
+                hit = fabs(needed(zn, Tm, Te, p)) > cap_s;
+            }
+            if (hit) {
+                double a = 0.0, b = dt;
+                for (int it = 0; it < 60; it++) {
+                    double mid = 0.5 * (a + b);
+                    int inside;
+                    expm_t(w, mid, w->E);
+                    matvec(w->E, zs, zm);
+                    if (ph == MS_SLIP) {
+                        double sm = zm[1] - zm[0];
+                        inside = sm != 0.0 && (sm > 0.0) == (sd > 0);
+                    } else if (ph == MS_OPEN) {
+                        double sm = zm[1] - zm[0];
+                        inside = sm != 0.0 && (sm > 0.0) == (zs[1] > zs[0]);
+                    } else {
+                        inside = fabs(needed(zm, Tm, Te, p)) <= cap_s;
+                    }
+                    if (inside) {
+                        a = mid;
+                    } else {
+                        b = mid;
+                    }
+                    if (b - a <= 1e-13 * h) break;
+                }
+                t_ev = tb + b;
+                event = ph == MS_LOCKED ? 2 : 1;
+                break;
+            }
+            for (int q = 0; q < NZ; q++) zs[q] = zn[q];
+            tb += dt;
+        }
+        if (event) {
+            expm_t(w, t_ev, w->E);
+            matvec(w->E, z, z1);
+        } else {
+            for (int q = 0; q < NZ; q++) z1[q] = zs[q];
+        }
+        /* integrals over the segment */
+        double dI0 = z1[4] - z[4], dI1 = z1[5] - z[5], dI2 = z1[6] - z[6], dI3 = z1[7] - z[7];
+        IntTm += Tm * t_ev;
+        IntTe += Te * t_ev;
+        cap_int += cap_k * t_ev;
+        Em += Tm * dI0;
+        Ee += Te * dI1;
+        if (ph == MS_SLIP) {
+            Wf += cap_k * fabs(dI1 - dI0);
+            IntTc += Tc * t_ev;
+        } else if (ph == MS_LOCKED) {
+            /* int T_n dt, T_n affine in the state */
+            const double J1 = p->J_1_kg_m2, Je = p->J_e_kg_m2;
+            const double bm = p->b_m_Nms_rad, be = p->b_e_Nms_rad, ii = p->gear_ratio, k = p->k_s_Nm_rad;
+            const double d = p->d_s_Nms_rad;
+            double Jt = J1 + Je;
+            double cw = -be - Je * (-(bm + be) - d / (ii * ii)) / Jt;
+            double cth = Je * k / (ii * Jt);
+            double cww = -Je * d / (ii * Jt);
+            double c0 = Te - Je * (Tm + Te) / Jt;
+            IntTc += c0 * t_ev + cw * dI0 + cth * dI2 + cww * dI3;
+        }
+        if (energies) {
+            for (int q = 0; q < 5; q++) {
+                expm_t(w, MS_GL_X[q] * t_ev, w->E);
+                matvec(w->E, z, zq);
+                double wt = MS_GL_W[q] * t_ev;
+                Ev += wt * (p->b_m_Nms_rad * zq[0] * zq[0] + p->b_e_Nms_rad * zq[1] * zq[1]);
+                Er += wt * (p->L0_wheel_Nm + p->a1_Nms_rad * zq[3] + p->k2_wheel_Nms2_rad2 * zq[3] * fabs(zq[3])) * zq[3];
+            }
+        }
+        for (int q = 0; q < NZ; q++) z[q] = z1[q];
+        t_done += t_ev;
+        if (event == 1) {
+            double w_c = 0.5 * (z[0] + z[1]);
+            z[0] = w_c;
+            z[1] = w_c;
+            if (armed) {
+                ms_armed_commands(p, T_m_lk, T_c_lk, T_e_lk, eng_on, &Tm, &Te, &cap_k, &cap_s);
+                armed = 0;
+            }
+            double Tn = needed(z, Tm, Te, p);
+            ms_after_synchronisation(Tn, cap_s, cap_k, &ph, &sd, &t_lock, t_done);
+        } else if (event == 2) {
+            double Tn = needed(z, Tm, Te, p);
+            ph = MS_SLIP;
+            sd = Tn > 0.0 ? 1 : -1;
+            t_break = t_done;
+        }
+    }
+    int budget = 0;
+    if (h - t_done > 1e-9 * h) {
+        /* event budget exhausted: the run is reported as stopped by it, never a truncated sample */
+        z[0] = NAN;
+        z[1] = NAN;
+        budget = 1;
+    }
+    s->omega_m_rad_s = z[0];
+    s->omega_e_rad_s = ph != MS_LOCKED ? z[1] : z[0];
+    s->twist_rad = z[2];
+    s->omega_wheel_rad_s = z[3];
+    s->phase = ph;
+    s->slip_sign = sd;
+    ms_write_outputs(out, h, IntTm, IntTe, IntTc, Wf, t_lock, t_break, Em, Ee, Ev, Er, E_isg, budget, cap_int);
+}

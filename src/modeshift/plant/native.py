@@ -1,0 +1,91 @@
+"""The compiled plant (``modeshift._core``, C in ``src/modeshift/csrc/plant``) as seen from numba-compiled code.
+
+The C functions are called by their symbol names: the extension module is loaded into LLVM's symbol
+search (:func:`llvmlite.binding.load_library_permanently`) and each function is declared to numba with
+its C signature (``numba.types.ExternalFunction``).  Code that calls them embeds no address, so numba's
+on-disk cache (``cache=True``) keeps working across processes.  The structs are passed by pointer:
+:func:`address_of` gives the address of one record of a structured array (:mod:`.layout`).
+
+The physics of the C plant (``rigid.c``, ``compliant.c``, ``actuators.c``, ``step.c``):
+
+Exact zero-order-hold integration of the rigid driveline
+---------------------------------------------------------
+Between two controller samples the commanded torques are held.  Within each
+clutch phase the two shafts obey scalar linear ODEs ``J w' = u - c w`` (paper
+equations (4)-(6) with the linearised road load of section 2.1), whose exact
+solution is ``w(t) = w0 + g t phi1(-c t / J)`` with ``g = (u - c w0) / J`` and
+``phi1(z) = (e^z - 1) / z``.  A sample is cut into segments at the events:
+
+* slipping -> locked when the slip speed ``s = w_e - w_m`` reaches zero and the
+  torque needed to stay locked is within the static capacity (else the slip
+  reverses);
+* locked -> slipping (break-away) when the needed torque leaves
+  ``[-mu_l F_c R_c, +mu_l F_c R_c]``.
+
+Event times are located to machine precision (closed form for break-away,
+safeguarded Newton for the slip zero).  The quadratic road-load terms (air drag,
+``a2``, as ``k2 w |w|``: they oppose the motion also backwards) are linearised about
+the speed at the start of each segment; with them zero (the paper's case) the
+integration is exact.  The friction work (31) is
+integrated in closed form; the energies (motor, engine, viscous, road) by 5-point
+Gauss-Legendre quadrature of the exact solution, only when asked for
+(``energies``): metrics-only runs skip them.
+
+Engine start
+------------
+Without the ISG start model the engine reaches idle at once when it is first
+requested (the paper gives the ISG no dynamics); the kinetic energy this puts
+into the engine side, ``J'_e (w_idle^2 - w_e^2) / 2``, is booked as the ISG's
+start energy (output ``O_EISG``) so that every energy that enters is counted.
+
+Actuators: see :mod:`modeshift.plant.actuators`.  Sensors: ``y = q round((w + sigma n) / q)`` with ``n``
+a counter-based standard normal number (SplitMix64 hash of ``(seed, 0, sample, channel)``, Box-Muller):
+the same realisation for every scenario of a batch.
+"""
+
+from __future__ import annotations
+
+import llvmlite.binding as _llvm
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from .. import _core
+
+__all__ = ["address_of", "plant_reset", "plant_step", "sensor_reading", "vehicle_speed", "counter_normal",
+           "clutch_thermal_step", "wear_step"]
+
+_llvm.load_library_permanently(_core.__file__)
+
+_p, _f8, _i4, _i8 = types.voidptr, types.float64, types.int32, types.int64
+
+plant_reset = types.ExternalFunction("ms_plant_reset", types.void(_p, _p))
+"""``plant_reset(address_of(p), address_of(s))``: the initial state of one scenario."""
+plant_step = types.ExternalFunction(
+    "ms_plant_step", types.void(_p, _p, _f8, _f8, _f8, _i4, _f8, _f8, _f8, _f8, _i4, _p))
+"""``plant_step(p, s, T_m, T_c, T_e, engine_on, lk_m, lk_c, lk_e, h, energies, out)`` (pointers by
+:func:`address_of`; ``engine_on`` and ``energies`` 0 or 1): one held sample of one scenario."""
+sensor_reading = types.ExternalFunction("ms_sensor_reading", _f8(_p, _p, _i4, _i8))
+"""``sensor_reading(p, s, channel, seed)``: what the speed sensor of ``channel`` (0 motor, 1 engine) reads."""
+vehicle_speed = types.ExternalFunction("ms_vehicle_speed", _f8(_p, _p))
+"""``vehicle_speed(p, s)``: the true vehicle speed, m/s."""
+counter_normal = types.ExternalFunction("ms_counter_normal", _f8(_i8, _i8, _i8, _i8))
+"""``counter_normal(seed, element, sample, channel)``: the sensors' counter-based standard normal number."""
+clutch_thermal_step = types.ExternalFunction(
+    "ms_clutch_thermal_step", _f8(_f8, _f8, _f8, _f8, _f8, _f8, _f8, types.CPointer(_f8)))
+"""``clutch_thermal_step(T, W, h, C, G, T_h, decay, heat.ctypes)``: the plate temperature after a sample
+(the heat given to the housing into ``heat[0]``); :mod:`.thermal`."""
+wear_step = types.ExternalFunction("ms_wear_step", _f8(_f8, _f8, _f8, _f8, _f8, _f8))
+"""``wear_step(W, T0, T1, k, T_ref, beta)``: the facing volume worn over a sample, mm^3; :mod:`.thermal`."""
+
+
+@intrinsic
+def address_of(typingctx, record):  # type: ignore[no-untyped-def]
+    """The address of a record (one element of a structured array) as ``void *``, inside numba code."""
+    if not isinstance(record, types.Record):
+        return None
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        return builder.bitcast(args[0], cgutils.voidptr_t)
+
+    return types.voidptr(record), codegen
