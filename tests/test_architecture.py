@@ -1,7 +1,8 @@
 """The import graph shows the architecture: low floors, no cycles, plant and control apart.
 
 * ``plant`` and ``control`` never import each other (nor the closed loop, the CLI, reports or sweeps);
-  they share only the floors ``signals``, ``physics``, ``errors`` and ``scenario``;
+  they share only the floors ``signals``, ``physics``, ``errors``, ``scenario`` and the compiled core
+  (``_core``, built from ``csrc``, and ``native``, its binding);
 * the core (``scenario``, ``plant``, ``control``, ``simulate``, ``metrics``) imports neither matplotlib
   nor the command line (typer, rich);
 * no module imports the package root (``from modeshift import ...`` / ``from .. import gains``): imports
@@ -16,7 +17,7 @@ import ast
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "modeshift"
-FLOORS = {"signals", "physics", "errors", "scenario"}
+FLOORS = {"signals", "physics", "errors", "scenario", "_core", "native"}
 
 
 def _module_name(path: Path) -> str:

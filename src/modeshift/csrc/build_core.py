@@ -1,10 +1,10 @@
 """The cffi build of ``modeshift._core``: the package's C sources, compiled when the package is installed.
 
 ``setup.py`` names this file in ``cffi_modules``; setuptools' ``build_ext`` (run by ``pip install`` and
-``pip install -e .``) then compiles every ``*.c`` below ``plant/`` (and the other concept folders listed in
-:data:`CONCEPTS`) into one extension module.  The binding's declarations are the headers in ``include/``
-themselves (their struct definitions, integer ``#define`` constants and prototypes), so each struct is
-written once.  The C is compiled with ``-ffp-contract=off`` and without ``-ffast-math``: every floating-point
+``pip install -e .``) then compiles every ``*.c`` of the concept folders listed in :data:`CONCEPTS` into
+one extension module.  The binding's declarations are the headers in ``include/`` themselves (their
+struct definitions, integer ``#define`` constants and prototypes), so each struct is written once.
+The C is compiled with ``-ffp-contract=off`` and without ``-ffast-math``: every floating-point
 operation happens in the order the source writes it.
 """
 
@@ -16,9 +16,9 @@ from pathlib import Path
 from cffi import FFI
 
 HERE = Path(__file__).resolve().parent
-CONCEPTS = ("plant",)
+CONCEPTS = ("plant", "metrics")
 """The folders of C sources compiled into ``modeshift._core``."""
-HEADERS = ("ms_plant.h",)
+HEADERS = ("ms_plant.h", "ms_metrics.h")
 """The public headers in ``include/`` whose declarations the binding exposes."""
 CFLAGS = ["-O2", "-std=c11", "-ffp-contract=off", "-fno-fast-math", "-D_DEFAULT_SOURCE"]
 

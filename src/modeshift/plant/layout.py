@@ -11,37 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import _core, physics
+from .. import physics
+from ..native import ffi, lib, struct_dtype
 from ..scenario import ScenarioBatch
 
-__all__ = ["plant_parameters", "actuators_active", "struct_dtype", "PARAMS_DTYPE", "STATE_DTYPE", "OUT_DTYPE",
+__all__ = ["plant_parameters", "actuators_active", "PARAMS_DTYPE", "STATE_DTYPE", "OUT_DTYPE",
            "MAX_DELAY"]
-
-_C_TYPES = {"double": np.float64, "int32_t": np.int32, "int64_t": np.int64, "uint8_t": np.uint8}
-
-
-def struct_dtype(cname: str) -> np.dtype:
-    """The numpy structured dtype of the C struct ``cname`` (same field names, types, offsets and size).
-
-    Parameters
-    ----------
-    cname : str
-        A struct type of the compiled module, e.g. ``"ms_plant_state"``.
-
-    Returns
-    -------
-    numpy.dtype
-    """
-    ffi = _core.ffi
-    names, formats, offsets = [], [], []
-    for name, field in ffi.typeof(cname).fields:
-        t = field.type
-        names.append(name)
-        offsets.append(field.offset)
-        formats.append((_C_TYPES[t.item.cname], (t.length,)) if t.kind == "array" else _C_TYPES[t.cname])
-    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": ffi.sizeof(cname)},
-                    align=True)
-
 
 PARAMS_DTYPE = struct_dtype("ms_plant_params")
 """Per-scenario parameters of the plant (``ms_plant_params``)."""
@@ -49,7 +24,7 @@ STATE_DTYPE = struct_dtype("ms_plant_state")
 """Per-scenario state of the plant (``ms_plant_state``)."""
 OUT_DTYPE = struct_dtype("ms_plant_out")
 """What happened in one sample of one scenario (``ms_plant_out``)."""
-MAX_DELAY = int(_core.lib.MS_MAX_DELAY)
+MAX_DELAY = int(lib.MS_MAX_DELAY)
 """Largest engine transport delay in samples (``actuators.engine_delay_samples``)."""
 
 
@@ -150,9 +125,8 @@ def _phi_arrays(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     z = np.ascontiguousarray(z, dtype=np.float64)
     phi1 = np.empty_like(z)
     phi2 = np.empty_like(z)
-    ffi = _core.ffi
-    _core.lib.ms_phi_fill(z.shape[0], ffi.from_buffer("double[]", z), ffi.from_buffer("double[]", phi1),
-                          ffi.from_buffer("double[]", phi2))
+    lib.ms_phi_fill(z.shape[0], ffi.from_buffer("double[]", z), ffi.from_buffer("double[]", phi1),
+                    ffi.from_buffer("double[]", phi2))
     return phi1, phi2
 
 

@@ -1,10 +1,8 @@
 """The compiled plant (``modeshift._core``, C in ``src/modeshift/csrc/plant``) as seen from numba-compiled code.
 
-The C functions are called by their symbol names: the extension module is loaded into LLVM's symbol
-search (:func:`llvmlite.binding.load_library_permanently`) and each function is declared to numba with
-its C signature (``numba.types.ExternalFunction``).  Code that calls them embeds no address, so numba's
-on-disk cache (``cache=True``) keeps working across processes.  The structs are passed by pointer:
-:func:`address_of` gives the address of one record of a structured array (:mod:`.layout`).
+The C functions are called by their symbol names (:func:`modeshift.native.external`), the structs by
+pointer: :func:`~modeshift.native.address_of` gives the address of one record of a structured array
+(:mod:`.layout`).
 
 The physics of the C plant (``rigid.c``, ``compliant.c``, ``actuators.c``, ``step.c``):
 
@@ -45,47 +43,28 @@ the same realisation for every scenario of a batch.
 
 from __future__ import annotations
 
-import llvmlite.binding as _llvm
 from numba import types
-from numba.core import cgutils
-from numba.extending import intrinsic
 
-from .. import _core
+from ..native import address_of, external
 
 __all__ = ["address_of", "plant_reset", "plant_step", "sensor_reading", "vehicle_speed", "counter_normal",
            "clutch_thermal_step", "wear_step"]
 
-_llvm.load_library_permanently(_core.__file__)
-
 _p, _f8, _i4, _i8 = types.voidptr, types.float64, types.int32, types.int64
 
-plant_reset = types.ExternalFunction("ms_plant_reset", types.void(_p, _p))
+plant_reset = external("ms_plant_reset", types.void(_p, _p))
 """``plant_reset(address_of(p), address_of(s))``: the initial state of one scenario."""
-plant_step = types.ExternalFunction(
-    "ms_plant_step", types.void(_p, _p, _f8, _f8, _f8, _i4, _f8, _f8, _f8, _f8, _i4, _p))
+plant_step = external("ms_plant_step", types.void(_p, _p, _f8, _f8, _f8, _i4, _f8, _f8, _f8, _f8, _i4, _p))
 """``plant_step(p, s, T_m, T_c, T_e, engine_on, lk_m, lk_c, lk_e, h, energies, out)`` (pointers by
 :func:`address_of`; ``engine_on`` and ``energies`` 0 or 1): one held sample of one scenario."""
-sensor_reading = types.ExternalFunction("ms_sensor_reading", _f8(_p, _p, _i4, _i8))
+sensor_reading = external("ms_sensor_reading", _f8(_p, _p, _i4, _i8))
 """``sensor_reading(p, s, channel, seed)``: what the speed sensor of ``channel`` (0 motor, 1 engine) reads."""
-vehicle_speed = types.ExternalFunction("ms_vehicle_speed", _f8(_p, _p))
+vehicle_speed = external("ms_vehicle_speed", _f8(_p, _p))
 """``vehicle_speed(p, s)``: the true vehicle speed, m/s."""
-counter_normal = types.ExternalFunction("ms_counter_normal", _f8(_i8, _i8, _i8, _i8))
+counter_normal = external("ms_counter_normal", _f8(_i8, _i8, _i8, _i8))
 """``counter_normal(seed, element, sample, channel)``: the sensors' counter-based standard normal number."""
-clutch_thermal_step = types.ExternalFunction(
-    "ms_clutch_thermal_step", _f8(_f8, _f8, _f8, _f8, _f8, _f8, _f8, types.CPointer(_f8)))
+clutch_thermal_step = external("ms_clutch_thermal_step", _f8(_f8, _f8, _f8, _f8, _f8, _f8, _f8, types.CPointer(_f8)))
 """``clutch_thermal_step(T, W, h, C, G, T_h, decay, heat.ctypes)``: the plate temperature after a sample
 (the heat given to the housing into ``heat[0]``); :mod:`.thermal`."""
-wear_step = types.ExternalFunction("ms_wear_step", _f8(_f8, _f8, _f8, _f8, _f8, _f8))
+wear_step = external("ms_wear_step", _f8(_f8, _f8, _f8, _f8, _f8, _f8))
 """``wear_step(W, T0, T1, k, T_ref, beta)``: the facing volume worn over a sample, mm^3; :mod:`.thermal`."""
-
-
-@intrinsic
-def address_of(typingctx, record):  # type: ignore[no-untyped-def]
-    """The address of a record (one element of a structured array) as ``void *``, inside numba code."""
-    if not isinstance(record, types.Record):
-        return None
-
-    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
-        return builder.bitcast(args[0], cgutils.voidptr_t)
-
-    return types.voidptr(record), codegen

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import _core
+from .. import native
 from ..scenario import ScenarioBatch
 from ..signals import Command, Mode, Observation, StepInfo
 from . import layout as L
@@ -43,7 +43,7 @@ class PlantTruth:
     """True where a running engine fell below the stall speed (sticky)."""
 
 
-_ffi, _lib = _core.ffi, _core.lib
+_ffi, _lib = native.ffi, native.lib
 
 
 def _ptr(a: np.ndarray, ctype: str):  # type: ignore[no-untyped-def]

@@ -28,7 +28,7 @@ The C is ``src/modeshift/csrc/plant/thermal.c``; the drive-cycle loop calls it f
 
 from __future__ import annotations
 
-from .. import _core
+from .. import native
 
 __all__ = ["thermal_decay", "clutch_thermal_step", "wear_step"]
 
@@ -45,7 +45,7 @@ def thermal_decay(heat_capacity_J_K: float, cooling_W_K: float, h_s: float) -> f
     h_s : float
         Sample time, s.
     """
-    return float(_core.lib.ms_thermal_decay(heat_capacity_J_K, cooling_W_K, h_s))
+    return float(native.lib.ms_thermal_decay(heat_capacity_J_K, cooling_W_K, h_s))
 
 
 def clutch_thermal_step(T_C: float, W_J: float, h_s: float, C_J_K: float, G_W_K: float, T_h_C: float,
@@ -54,11 +54,11 @@ def clutch_thermal_step(T_C: float, W_J: float, h_s: float, C_J_K: float, G_W_K:
 
     ``decay`` is :func:`thermal_decay` of the same ``C``, ``G``, ``h``.
     """
-    heat = _core.ffi.new("double *")
-    T1 = _core.lib.ms_clutch_thermal_step(T_C, W_J, h_s, C_J_K, G_W_K, T_h_C, decay, heat)
+    heat = native.ffi.new("double *")
+    T1 = native.lib.ms_clutch_thermal_step(T_C, W_J, h_s, C_J_K, G_W_K, T_h_C, decay, heat)
     return float(T1), float(heat[0])
 
 
 def wear_step(W_J: float, T0_C: float, T1_C: float, k_mm3_J: float, T_ref_C: float, beta_per_K: float) -> float:
     """Facing volume worn over a sample, mm^3 (module docstring)."""
-    return float(_core.lib.ms_wear_step(W_J, T0_C, T1_C, k_mm3_J, T_ref_C, beta_per_K))
+    return float(native.lib.ms_wear_step(W_J, T0_C, T1_C, k_mm3_J, T_ref_C, beta_per_K))

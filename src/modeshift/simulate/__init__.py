@@ -108,9 +108,9 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
     nrec = loop.N_REC_ENERGY if energies else loop.N_REC
     REC = np.full((B, nrec, N), np.nan) if record else np.zeros((1, nrec, 1))
     REC1 = np.full((B, loop.N_REC1, N + 1), np.nan) if record else np.zeros((1, loop.N_REC1, 1))
-    MSt = np.zeros((B, MS.N_MSTATE))
+    MSt = np.zeros(B, MS.STATE_DTYPE)
     INFO = np.zeros((B, loop.N_INFO))
-    RES = np.zeros((B, MS.N_MRESULT))
+    RES = np.zeros(B, MS.RESULT_DTYPE)
     sos = np.ascontiguousarray(wd_sos(Ts))
     post, post_x = 5 * Ts, COMFORT_POST_LOCK_S
     strat = strategy if strategy is not None else make_strategy(controller, batch)
@@ -139,14 +139,12 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
             handle = calls.add(_PythonStrategy(strat))
             loop.run_python(handle, SP, PP, PS, DRV, seed_, N, Ts, energies, record, post, post_x, sos, REC, REC1,
                             MSt, INFO, RES, OUT)
-    metrics = {k: RES[:, i].copy() for i, k in enumerate(METRIC_KEYS)}
-    ext = {
-        "vdv_m_s175": RES[:, MS.R_VDV].copy(), "vdv_wd_m_s175": RES[:, MS.R_VDVWD].copy(),
-        "torque_hole_Nms": RES[:, MS.R_HOLE].copy(), "bound_violations": RES[:, MS.R_NMAG].copy(),
-        "rate_violations": RES[:, MS.R_NRATE].copy(), "clutch_against_slip": RES[:, MS.R_NAGAINST].copy(),
-        "envelope_violations": RES[:, MS.R_NENV].copy(), "engine_stalled": INFO[:, loop.I_STALLED].copy(),
+    metrics = {k: RES[k].copy() for k in METRIC_KEYS}
+    ext = {k: RES[k].copy() for k in EXTENDED_KEYS if k in RES.dtype.names}
+    ext.update({
+        "engine_stalled": INFO[:, loop.I_STALLED].copy(),
         "qp_fallbacks": counters["fallbacks"].astype(float) if "fallbacks" in counters else np.full(B, np.nan),
-    }
+    })
     assert tuple(ext) == EXTENDED_KEYS
     status = []
     for j in range(B):

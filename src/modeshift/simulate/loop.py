@@ -31,13 +31,12 @@ from ..control.pipeline import strategy_reset, strategy_step
 from ..control.pycall import dispatch
 from ..metrics.extended import COMMAND_TOL_NM
 from ..metrics.stream import (
-    N_MRESULT,
-    N_MSTATE,
     metrics_add,
     metrics_command,
     metrics_envelope,
     metrics_reset,
     metrics_result,
+    metrics_void,
 )
 from ..plant.native import address_of, plant_reset, plant_step, sensor_reading, vehicle_speed
 from ..signals import Mode
@@ -150,7 +149,7 @@ def advance(p, s, sp, ms, info, k, t, Ts, ym, ye, Td, cmd, energies, record, rec
 def finish(p, s, ms, info, Ts, res) -> None:
     """Metrics and outcome of one scenario at the end of its run."""
     if info[I_STATUS] >= ST_EVENT_BUDGET:
-        res[:] = np.nan
+        metrics_void(res)
         return
     metrics_result(ms, 0.0, Ts, res)
     info[I_STALLED] = s.stalled
@@ -159,7 +158,7 @@ def finish(p, s, ms, info, Ts, res) -> None:
         info[I_STATUS] = ST_ROLLED_BACK
     elif info[I_STALLED] != 0.0:
         info[I_STATUS] = ST_STALLED
-    elif not math.isfinite(res[2]):
+    elif not math.isfinite(res.lock_time_s):
         info[I_STATUS] = ST_NO_LOCKUP
     else:
         info[I_STATUS] = ST_OK
@@ -246,5 +245,5 @@ def run_python(handle, SP, PP, PS, DRV, seed, N, Ts, energies, record, post, pos
         finish(PP[j], PS[j], MS[j], INFO[j], Ts, RES[j])
 
 
-__all__ += ["run_compiled_serial", "N_MSTATE", "N_MRESULT", "N_INFO", "N_REC_ENERGY", "demand", "sense", "advance",
+__all__ += ["run_compiled_serial", "N_INFO", "N_REC_ENERGY", "demand", "sense", "advance",
             "start", "finish"]

@@ -1,0 +1,95 @@
+"""The compiled core (``modeshift._core``, built at install from ``src/modeshift/csrc``) as Python and numba see it.
+
+* :func:`struct_dtype`: a C struct of the core as a numpy structured dtype (field names, C types, offsets
+  and size from the compiled module's ``ffi``), so that each struct is defined once, in its header;
+* :func:`external`: a C function of the core declared to numba by its symbol name and C signature
+  (``numba.types.ExternalFunction``).  The core is loaded into LLVM's symbol search
+  (:func:`llvmlite.binding.load_library_permanently`), so compiled code that calls it embeds no address
+  and numba's on-disk cache (``cache=True``) keeps working across processes;
+* :func:`address_of`: the address of one record of a structured array, inside numba code (structs are
+  passed to the C by pointer).
+"""
+
+from __future__ import annotations
+
+import llvmlite.binding as _llvm
+import numpy as np
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from . import _core
+
+__all__ = ["struct_dtype", "external", "address_of", "ffi", "lib"]
+
+ffi = _core.ffi
+"""The core's cffi ``FFI`` (types, ``from_buffer``)."""
+lib = _core.lib
+"""The core's functions and integer constants, callable from Python."""
+
+_llvm.load_library_permanently(_core.__file__)
+
+_C_TYPES = {"double": np.float64, "int32_t": np.int32, "int64_t": np.int64, "uint8_t": np.uint8}
+
+
+def struct_dtype(cname: str) -> np.dtype:
+    """The numpy structured dtype of the C struct ``cname`` (same field names, types, offsets and size).
+
+    Nested structs become nested dtypes, arrays sub-array fields.
+
+    Parameters
+    ----------
+    cname : str
+        A struct type of the compiled module, e.g. ``"ms_plant_state"``.
+
+    Returns
+    -------
+    numpy.dtype
+
+    Examples
+    --------
+    >>> struct_dtype("ms_plant_state")["omega_m_rad_s"]
+    dtype('float64')
+    """
+    names, formats, offsets = [], [], []
+    for name, field in ffi.typeof(cname).fields:
+        names.append(name)
+        offsets.append(field.offset)
+        formats.append(_field_format(field.type))
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": ffi.sizeof(cname)},
+                    align=True)
+
+
+def _field_format(t):  # type: ignore[no-untyped-def]
+    if t.kind == "array":
+        return (_field_format(t.item), (t.length,))
+    if t.kind == "struct":
+        return struct_dtype(t.cname)
+    return _C_TYPES[t.cname]
+
+
+def external(symbol: str, signature: types.Signature) -> types.ExternalFunction:
+    """The core's C function ``symbol`` with its C ``signature``, callable from numba-compiled code.
+
+    Parameters
+    ----------
+    symbol : str
+        The C name, e.g. ``"ms_plant_step"``.
+    signature : numba signature
+        E.g. ``types.void(types.voidptr, types.float64)``.
+    """
+    if not hasattr(lib, symbol):
+        raise ValueError(f"symbol: {symbol!r} is not a function of the compiled core")
+    return types.ExternalFunction(symbol, signature)
+
+
+@intrinsic
+def address_of(typingctx, record):  # type: ignore[no-untyped-def]
+    """The address of a record (one element of a structured array) as ``void *``, inside numba code."""
+    if not isinstance(record, types.Record):
+        return None
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        return builder.bitcast(args[0], cgutils.voidptr_t)
+
+    return types.voidptr(record), codegen
