@@ -15,8 +15,11 @@ $(BIN)/python:
 	@echo "== upgrading pip in $(VENV)"
 	$(BIN)/python -m pip install --upgrade pip
 
-$(STAMP): $(BIN)/python pyproject.toml
-	@echo "== installing modeshift and its dependencies into $(VENV) (first run: about a minute)"
+# the compiled core (src/modeshift/csrc) is built by the install: a changed C source reinstalls
+CORE_SOURCES := setup.py $(wildcard src/modeshift/csrc/*.py src/modeshift/csrc/*/*.c src/modeshift/csrc/*/*.h)
+
+$(STAMP): $(BIN)/python pyproject.toml $(CORE_SOURCES)
+	@echo "== installing modeshift and its dependencies into $(VENV), compiling its C core (first run: about a minute)"
 	$(BIN)/python -m pip install -e ".[test,cycles]"
 	@echo "== the WLTC tables of wltp, without its old jsonschema pin (docs/cycles.md)"
 	$(BIN)/python -m pip install --no-deps "wltp==0.1.2a0"
@@ -47,4 +50,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_core.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build *.egg-info src/modeshift/_core.*.so

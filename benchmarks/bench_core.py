@@ -20,6 +20,10 @@ run (the comparison the figures quote as "from"):
     ``modeshift run --scenario paper-2014 --controller paper-mpc`` end to end (process start to
     exit), warm numba cache, median; and the first run with an empty numba cache
     (``NUMBA_CACHE_DIR`` set to a fresh folder: every kernel compiled, as after an install).
+``start``
+    ``import modeshift`` in a fresh process (warm cache, median); and the first use of the plant
+    alone with an empty numba cache: a process that imports modeshift, resets a ``Plant`` and steps
+    it 100 samples (the C plant compiled at install needs no compilation at run time).
 
 Usage::
 
@@ -27,7 +31,8 @@ Usage::
         [--repeats 7] [--json]
 
 Targets: ``one`` <= 0.5 ms; ``batch`` >= 150,000/s and 100k not slower per transition than 10k;
-``constrained`` >= 10,000/s; ``memory`` < 2 GB; ``cli`` warm < 1.5 s, first run < 15 s.
+``constrained`` >= 10,000/s; ``memory`` < 2 GB; ``cli`` warm < 1.5 s, first run < 15 s; ``start``:
+the plant's first use < 5 s.
 """
 
 from __future__ import annotations
@@ -45,7 +50,15 @@ from pathlib import Path
 HERE_SRC = Path(__file__).resolve().parents[1] / "src"
 TARGETS = {"one_ms": ("<=", 0.5), "batch_10k_per_s": (">=", 150_000), "batch_100k_per_s": (">=", 150_000),
            "constrained_per_s": (">=", 10_000), "memory_MB": ("<", 2000), "cli_warm_s": ("<", 1.5),
-           "cli_first_s": ("<", 15.0)}
+           "cli_first_s": ("<", 15.0), "plant_first_s": ("<", 5.0)}
+
+PLANT_FIRST = ("import numpy as np, modeshift; from modeshift.plant import Plant; "
+               "from modeshift.scenario import ScenarioBatch; from modeshift.signals import Command; "
+               "p = Plant(ScenarioBatch.from_scenarios([modeshift.load_scenario('paper-2014')])); p.reset(); "
+               "one = np.ones(1); c = Command(60 * one, 20 * one, 10 * one, one > 0, 3 * one, np.nan * one)\n"
+               "for _ in range(100): p.step(c)")
+"""The plant's first use (API every checkout shares: ``Plant``, ``Command``)."""
+
 
 # measurement code run in the child (only API the older checkouts share: load_scenario,
 # ScenarioBatch.broadcast / from_scenarios, simulate_batch, simulate_metrics, simulate)
@@ -131,10 +144,33 @@ def cli(src: Path, repeats: int) -> dict[str, float]:
     return {"cli_warm_s": statistics.median(ts), "cli_first_s": first}
 
 
+def start(src: Path, repeats: int) -> dict[str, float]:
+    """``import modeshift`` (warm, median) and the plant's first use with an empty numba cache."""
+    e = dict(os.environ, PYTHONPATH=str(src))
+    imp = [sys.executable, "-c", "import modeshift"]
+    subprocess.run(imp, env=e, capture_output=True, check=True)
+    ts = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        subprocess.run(imp, env=e, capture_output=True, check=True)
+        ts.append(time.perf_counter() - t)
+    with tempfile.TemporaryDirectory() as cache:
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-c", PLANT_FIRST], env=dict(e, NUMBA_CACHE_DIR=cache), capture_output=True,
+                       check=True)
+        first = time.perf_counter() - t
+    return {"import_s": statistics.median(ts), "plant_first_s": first}
+
+
 def measure(src: Path, only: list[str], repeats: int) -> dict[str, float]:
     res: dict[str, float] = {}
     for what in only:
-        res.update(cli(src, repeats) if what == "cli" else child(src, what, repeats))
+        if what == "cli":
+            res.update(cli(src, repeats))
+        elif what == "start":
+            res.update(start(src, repeats))
+        else:
+            res.update(child(src, what, repeats))
     return res
 
 
@@ -149,7 +185,7 @@ def verdict(key: str, value: float) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--before", type=Path, help="another checkout's src folder, measured in the same run")
-    ap.add_argument("--only", default="one,batch,constrained,memory,cli")
+    ap.add_argument("--only", default="one,batch,constrained,memory,cli,start")
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
