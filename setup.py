@@ -2,4 +2,4 @@
 
 from setuptools import setup
 
-setup(cffi_modules=["src/modeshift/csrc/build_core.py:ffibuilder"])
+setup(cffi_modules=["src/modeshift/csrc/build_core.py:make_builder"])

@@ -8,9 +8,16 @@
   and numba's on-disk cache (``cache=True``) keeps working across processes;
 * :func:`address_of`: the address of one record of a structured array, inside numba code (structs are
   passed to the C by pointer).
+
+In a checkout the module must have been built from the C sources beside it: the build compiles a digest
+of them into the module, and importing a module built from other sources raises :class:`StaleCoreError`
+(rebuild with ``pip install -e .`` or ``python src/modeshift/csrc/build_core.py``).
 """
 
 from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
 
 import llvmlite.binding as _llvm
 import numpy as np
@@ -20,13 +27,40 @@ from numba.extending import intrinsic
 
 from . import _core
 
-__all__ = ["struct_dtype", "external", "address_of", "ffi", "lib"]
+__all__ = ["struct_dtype", "external", "address_of", "ffi", "lib", "StaleCoreError", "check_sources"]
 
 ffi = _core.ffi
 """The core's cffi ``FFI`` (types, ``from_buffer``)."""
 lib = _core.lib
 """The core's functions and integer constants, callable from Python."""
 
+
+
+class StaleCoreError(ImportError):
+    """The compiled core was built from other C sources than those of this checkout."""
+
+
+def check_sources(built_digest: str, build_script: Path) -> None:
+    """Raise :class:`StaleCoreError` unless ``built_digest`` is the digest of the C sources beside ``build_script``.
+
+    Parameters
+    ----------
+    built_digest : str
+        The digest compiled into the module (``lib.ms_sources_digest()``).
+    build_script : Path
+        The checkout's ``csrc/build_core.py``; where it is absent (no sources to compare) nothing is checked.
+    """
+    if not build_script.is_file():
+        return
+    spec = importlib.util.spec_from_file_location("_modeshift_build_core", build_script)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    if mod.sources_digest() != built_digest:
+        raise StaleCoreError(f"modeshift._core ({_core.__file__}) was built from other C sources than "
+                             f"{build_script.parent}; rebuild it: pip install -e . (or python {build_script})")
+
+
+check_sources(ffi.string(lib.ms_sources_digest()).decode("ascii"), Path(__file__).parent / "csrc" / "build_core.py")
 _llvm.load_library_permanently(_core.__file__)
 
 _C_TYPES = {"double": np.float64, "int32_t": np.int32, "int64_t": np.int64, "uint8_t": np.uint8}

@@ -10,6 +10,7 @@ operation happens in the order the source writes it.
 
 from __future__ import annotations
 
+import hashlib
 import re
 from pathlib import Path
 
@@ -37,6 +38,21 @@ def declarations(header: Path) -> str:
     return "\n".join(lines)
 
 
+def source_files() -> list[Path]:
+    """Every C source and header the module is built from (the concept folders and ``include/``), sorted."""
+    files = [p for c in CONCEPTS for p in (HERE / c).glob("*.[ch]")] + list((HERE / "include").glob("*.h"))
+    return sorted(files)
+
+
+def sources_digest() -> str:
+    """A SHA-256 digest of the contents of :func:`source_files` (and of this build's flags), compiled into
+    the module as ``ms_sources_digest()`` so that a module built from other sources is noticed."""
+    h = hashlib.sha256(" ".join(CFLAGS).encode())
+    for p in source_files():
+        h.update(f"{p.relative_to(HERE).as_posix()}\0".encode() + p.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
 def make_builder(absolute: bool = False) -> FFI:
     """The cffi builder of ``modeshift._core``.
 
@@ -52,10 +68,12 @@ def make_builder(absolute: bool = False) -> FFI:
         return str(p if absolute else p.relative_to(root))
 
     ffi = FFI()
-    ffi.cdef("\n".join(declarations(HERE / "include" / h) for h in HEADERS))
+    ffi.cdef("\n".join(declarations(HERE / "include" / h) for h in HEADERS)
+             + "\nconst char *ms_sources_digest(void);")
     ffi.set_source(
         "modeshift._core",
-        "\n".join(f'#include "{h}"' for h in HEADERS),
+        "\n".join(f'#include "{h}"' for h in HEADERS)
+        + f'\nconst char *ms_sources_digest(void) {{ return "{sources_digest()}"; }}\n',
         sources=sorted(name(p) for c in CONCEPTS for p in (HERE / c).glob("*.c")),
         include_dirs=[name(HERE / "include")] + [name(HERE / c) for c in CONCEPTS],
         extra_compile_args=CFLAGS,
@@ -63,8 +81,6 @@ def make_builder(absolute: bool = False) -> FFI:
     )
     return ffi
 
-
-ffibuilder = make_builder()
 
 def build_in_place() -> Path:
     """Compile the module next to the package's sources (a checkout used through ``PYTHONPATH``); returns its path.
@@ -76,6 +92,9 @@ def build_in_place() -> Path:
 
     built = Path(make_builder(absolute=True).compile(tmpdir=str(HERE.parents[2] / "build" / "core")))
     target = HERE.parent / built.name
+    for old in HERE.parent.glob("_core.*"):  # another build's module (e.g. pip's) would shadow or be shadowed
+        if old.suffix in (".so", ".pyd") and old.name != built.name:
+            old.unlink()
     shutil.copy2(built, target)
     return target
 
