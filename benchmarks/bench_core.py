@@ -124,6 +124,25 @@ def child(src: Path, what: str, repeats: int, env: dict[str, str] | None = None)
     raise RuntimeError(f"{what} failed under {src}:\n{p.stderr[-2000:]}")
 
 
+def _median_wall(cmd: list[str], env: dict[str, str], repeats: int) -> float:
+    """Median wall time of ``cmd`` as a fresh process (after one run that warms the caches)."""
+    subprocess.run(cmd, env=env, capture_output=True, check=True)
+    ts = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        subprocess.run(cmd, env=env, capture_output=True, check=True)
+        ts.append(time.perf_counter() - t)
+    return statistics.median(ts)
+
+
+def _first_wall(cmd: list[str], env: dict[str, str]) -> float:
+    """Wall time of ``cmd`` with an empty numba cache (``NUMBA_CACHE_DIR`` a fresh folder)."""
+    with tempfile.TemporaryDirectory() as cache:
+        t = time.perf_counter()
+        subprocess.run(cmd, env=dict(env, NUMBA_CACHE_DIR=cache), capture_output=True, check=True)
+        return time.perf_counter() - t
+
+
 def cli(src: Path, repeats: int) -> dict[str, float]:
     """``modeshift run`` end to end, warm cache (median) and first run with an empty cache."""
     e = dict(os.environ, PYTHONPATH=str(src))
@@ -131,35 +150,14 @@ def cli(src: Path, repeats: int) -> dict[str, float]:
         # the console script's entry point (``modeshift.cli:app``), the same in both layouts
         cmd = [sys.executable, "-c", "import sys; from modeshift.cli import app; sys.argv[0] = 'modeshift'; app()",
                "run", "--scenario", "paper-2014", "--controller", "paper-mpc", "--out", out]
-        subprocess.run(cmd, env=e, capture_output=True, check=True)  # the warm cache
-        ts = []
-        for _ in range(repeats):
-            t = time.perf_counter()
-            subprocess.run(cmd, env=e, capture_output=True, check=True)
-            ts.append(time.perf_counter() - t)
-        with tempfile.TemporaryDirectory() as cache:
-            t = time.perf_counter()
-            subprocess.run(cmd, env=dict(e, NUMBA_CACHE_DIR=cache), capture_output=True, check=True)
-            first = time.perf_counter() - t
-    return {"cli_warm_s": statistics.median(ts), "cli_first_s": first}
+        return {"cli_warm_s": _median_wall(cmd, e, repeats), "cli_first_s": _first_wall(cmd, e)}
 
 
 def start(src: Path, repeats: int) -> dict[str, float]:
     """``import modeshift`` (warm, median) and the plant's first use with an empty numba cache."""
     e = dict(os.environ, PYTHONPATH=str(src))
-    imp = [sys.executable, "-c", "import modeshift"]
-    subprocess.run(imp, env=e, capture_output=True, check=True)
-    ts = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        subprocess.run(imp, env=e, capture_output=True, check=True)
-        ts.append(time.perf_counter() - t)
-    with tempfile.TemporaryDirectory() as cache:
-        t = time.perf_counter()
-        subprocess.run([sys.executable, "-c", PLANT_FIRST], env=dict(e, NUMBA_CACHE_DIR=cache), capture_output=True,
-                       check=True)
-        first = time.perf_counter() - t
-    return {"import_s": statistics.median(ts), "plant_first_s": first}
+    return {"import_s": _median_wall([sys.executable, "-c", "import modeshift"], e, repeats),
+            "plant_first_s": _first_wall([sys.executable, "-c", PLANT_FIRST], e)}
 
 
 def measure(src: Path, only: list[str], repeats: int) -> dict[str, float]:

@@ -88,6 +88,7 @@ def build_in_place() -> Path:
     The same build as the install's, without setuptools' project configuration: ``python
     src/modeshift/csrc/build_core.py`` from the project root.
     """
+    import os
     import shutil
 
     built = Path(make_builder(absolute=True).compile(tmpdir=str(HERE.parents[2] / "build" / "core")))
@@ -95,7 +96,10 @@ def build_in_place() -> Path:
     for old in HERE.parent.glob("_core.*"):  # another build's module (e.g. pip's) would shadow or be shadowed
         if old.suffix in (".so", ".pyd") and old.name != built.name:
             old.unlink()
-    shutil.copy2(built, target)
+    # a new file renamed over the old one: a process that has the old module loaded keeps its own copy
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    shutil.copy2(built, tmp)
+    os.replace(tmp, target)
     return target
 
 

@@ -3,14 +3,12 @@
  * numbers from whole trajectories).  Compiled with -ffp-contract=off: every operation in the order written. */
 #include <math.h>
 #include <string.h>
+#include "ms_common.h"
 #include "ms_metrics.h"
 
 #define MODE_SPEEDUP 2
 #define MODE_SLIP 3
 #define PHASE_LOCKED 2
-
-static inline double py_min(double a, double b) { return (b < a) ? b : a; }
-static inline double py_max(double a, double b) { return (b > a) ? b : a; }
 
 static void extrema_empty(ms_window_extrema *e) {
     e->jerk_max = -INFINITY;
@@ -20,9 +18,9 @@ static void extrema_empty(ms_window_extrema *e) {
 }
 
 static inline void extrema_add(ms_window_extrema *e, double jabs, double a) {
-    e->jerk_max = py_max(e->jerk_max, jabs);
-    e->a_min = py_min(e->a_min, a);
-    e->a_max = py_max(e->a_max, a);
+    e->jerk_max = ms_max(e->jerk_max, jabs);
+    e->a_min = ms_min(e->a_min, a);
+    e->a_max = ms_max(e->a_max, a);
     e->any = 1.0;
 }
 
@@ -56,7 +54,7 @@ void ms_metrics_add(ms_metrics_state *ms, double t, double Ts, int32_t mode, int
     double jerk = (a - ms->a_prev_m_s2) / Ts;
     ms->a_prev_m_s2 = a;
     double jabs = isfinite(jerk) ? fabs(jerk) : -INFINITY;
-    ms->jerk_max_run = py_max(ms->jerk_max_run, jabs);
+    ms->jerk_max_run = ms_max(ms->jerk_max_run, jabs);
     /* a new locked-stretch candidate starts here if the previous sample ended unlocked */
     if (k == 0 || ms->prev_locked == 0) {
         ms->pre = ms->all;
@@ -96,7 +94,7 @@ void ms_metrics_add(ms_metrics_state *ms, double t, double Ts, int32_t mode, int
         double w2 = x * x;
         double d4 = d2 * d2; /* (a - a0)^4 as the reference computes it: squared twice */
         double w4 = w2 * w2;
-        double hole = py_max(T_dem - T_drive, 0.0);
+        double hole = ms_max(T_dem - T_drive, 0.0);
         ms->vdv4.all += d4;
         ms->wd4.all += w4;
         ms->hole.all += hole;
@@ -161,9 +159,9 @@ void ms_metrics_result_of(const ms_metrics_state *ms, double t_first, double Ts,
     double jmax, amin, amax, vdv4, wd4, hole;
     int has_win;
     if (isfinite(lock_time)) {
-        jmax = py_max(ms->pre.jerk_max, ms->tail.jerk_max);
-        amin = py_min(ms->pre.a_min, ms->tail.a_min);
-        amax = py_max(ms->pre.a_max, ms->tail.a_max);
+        jmax = ms_max(ms->pre.jerk_max, ms->tail.jerk_max);
+        amin = ms_min(ms->pre.a_min, ms->tail.a_min);
+        amax = ms_max(ms->pre.a_max, ms->tail.a_max);
         has_win = ms->pre.any != 0.0 || ms->tail.any != 0.0;
         vdv4 = ms->vdv4.tail;
         wd4 = ms->wd4.tail;

@@ -88,6 +88,7 @@ void ms_actuators_apply(const ms_plant_params *p, ms_plant_state *s, double T_m,
     }
     if (!running) u_e = 0.0;
     int d = p->delay_samples;
+    if (d > MS_MAX_DELAY) d = MS_MAX_DELAY; /* the scenario allows at most MS_MAX_DELAY; never past the line */
     if (d > 0) {
         double first = s->delay_line_Nm[0];
         for (int q = 0; q < d - 1; q++) s->delay_line_Nm[q] = s->delay_line_Nm[q + 1];

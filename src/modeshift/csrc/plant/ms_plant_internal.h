@@ -3,6 +3,7 @@
 #define MS_PLANT_INTERNAL_H
 
 #include <math.h>
+#include "ms_common.h"
 #include "ms_plant.h"
 
 /* 5-point Gauss-Legendre nodes and weights on [0, 1] */
@@ -11,9 +12,6 @@ static const double MS_GL_X[5] = {0.04691007703066800, 0.23076534494715845, 0.5,
 static const double MS_GL_W[5] = {0.11846344252809454, 0.23931433524968324, 0.28444444444444444,
                                   0.23931433524968324, 0.11846344252809454};
 
-/* Python's min(a, b) and max(a, b): the first argument unless the second compares below (above) it */
-static inline double ms_min(double a, double b) { return (b < a) ? b : a; }
-static inline double ms_max(double a, double b) { return (b > a) ? b : a; }
 /* numpy's minimum / maximum of two scalars: NaN propagates */
 static inline double ms_np_minimum(double a, double b) {
     if (isnan(a)) return a;
