@@ -9,8 +9,9 @@
 * :func:`address_of`: the address of one record of a structured array, inside numba code (structs are
   passed to the C by pointer).
 
-In a checkout the module must have been built from the C sources beside it: the build compiles a digest
-of them into the module, and importing a module built from other sources raises :class:`StaleCoreError`
+In a checkout (not in an installed copy) the module must have been built from the C sources beside it: the
+build compiles a digest of them into the module, and importing a module built from other sources raises
+:class:`StaleCoreError`
 (rebuild with ``pip install -e .`` or ``python src/modeshift/csrc/build_core.py``).
 """
 
@@ -60,7 +61,9 @@ def check_sources(built_digest: str, build_script: Path) -> None:
                              f"{build_script.parent}; rebuild it: pip install -e . (or python {build_script})")
 
 
-check_sources(ffi.string(lib.ms_sources_digest()).decode("ascii"), Path(__file__).parent / "csrc" / "build_core.py")
+_HERE = Path(__file__).resolve().parent
+if (_HERE.parents[1] / "pyproject.toml").is_file():  # a checkout (src layout, editable or on PYTHONPATH)
+    check_sources(ffi.string(lib.ms_sources_digest()).decode("ascii"), _HERE / "csrc" / "build_core.py")
 _llvm.load_library_permanently(_core.__file__)
 
 _C_TYPES = {"double": np.float64, "int32_t": np.int32, "int64_t": np.int64, "uint8_t": np.uint8}
