@@ -24,6 +24,8 @@ import math
 import numba as nb
 import numpy as np
 
+from . import native as _native
+
 __all__ = [
     "RAD_S_PER_RPM", "RPM_PER_RAD_S", "FULL_LOAD_RPM", "FULL_LOAD_SHAPE",
     "rpm_to_rad_s", "rad_s_to_rpm", "kmh_to_m_s", "m_s_to_kmh",
@@ -37,9 +39,10 @@ RAD_S_PER_RPM = 2.0 * math.pi / 60.0
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
 """r/min per rad/s."""
 
-FULL_LOAD_RPM = np.array([0.0, 800.0, 1500.0, 2500.0, 4000.0, 5500.0, 6500.0])
-"""Engine speeds of the normalised full-load curve, r/min."""
-FULL_LOAD_SHAPE = np.array([0.55, 0.62, 0.80, 0.95, 1.00, 0.92, 0.78])
+FULL_LOAD_RPM = np.array([_native.lib.ms_full_load_rpm[i] for i in range(_native.lib.MS_FULL_LOAD_POINTS)])
+"""Engine speeds of the normalised full-load curve, r/min (defined once, in ``csrc/include/ms_physics.h``'s
+``ms_full_load_rpm``; the C plant uses the same table)."""
+FULL_LOAD_SHAPE = np.array([_native.lib.ms_full_load_shape[i] for i in range(_native.lib.MS_FULL_LOAD_POINTS)])
 """Full-load torque / peak torque at :data:`FULL_LOAD_RPM` (a generic naturally aspirated
 gasoline engine: about 60 % of the peak at idle, the peak around 4000 r/min; assumed shape,
 cf. the full-load curves in Guzzella & Sciarretta, *Vehicle Propulsion Systems*, ch. 3)."""

@@ -17,9 +17,9 @@ from pathlib import Path
 from cffi import FFI
 
 HERE = Path(__file__).resolve().parent
-CONCEPTS = ("plant", "metrics")
+CONCEPTS = ("physics", "plant", "metrics")
 """The folders of C sources compiled into ``modeshift._core``."""
-HEADERS = ("ms_plant.h", "ms_metrics.h")
+HEADERS = ("ms_physics.h", "ms_plant.h", "ms_metrics.h")
 """The public headers in ``include/`` whose declarations the binding exposes."""
 CFLAGS = ["-O2", "-std=c11", "-ffp-contract=off", "-fno-fast-math", "-D_DEFAULT_SOURCE"]
 

@@ -9,44 +9,8 @@
  * modeshift.plant.actuators.
  */
 #include <math.h>
+#include "ms_physics.h"
 #include "ms_plant_internal.h"
-
-#define RPM_PER_RAD_S (60.0 / (2.0 * M_PI))
-
-/* normalised full-load curve of the engine (modeshift.physics.FULL_LOAD_RPM / FULL_LOAD_SHAPE) */
-static const double FULL_LOAD_RPM[7] = {0.0, 800.0, 1500.0, 2500.0, 4000.0, 5500.0, 6500.0};
-static const double FULL_LOAD_SHAPE[7] = {0.55, 0.62, 0.80, 0.95, 1.00, 0.92, 0.78};
-
-/* engine full-load torque T_peak s(n_e), interpolated linearly in r/min as numpy.interp does */
-static double engine_full_load(double T_peak_Nm, double omega_e_rad_s) {
-    double n = fabs(omega_e_rad_s) * RPM_PER_RAD_S;
-    const double *xp = FULL_LOAD_RPM, *fp = FULL_LOAD_SHAPE;
-    const int last = 6;
-    if (n <= xp[0]) return T_peak_Nm * fp[0];
-    if (n >= xp[last]) return T_peak_Nm * fp[last];
-    int j = 0;
-    while (xp[j + 1] <= n) j++;
-    double slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j]);
-    return T_peak_Nm * (slope * (n - xp[j]) + fp[j]);
-}
-
-/* traction motor torque limit min(T_max, P_max / |w_m|) */
-static double motor_torque_limit(double T_max_Nm, double P_max_W, double omega_m_rad_s) {
-    return ms_np_minimum(T_max_Nm, P_max_W / ms_np_maximum(fabs(omega_m_rad_s), 1e-9));
-}
-
-/* first-order lag tau y' = u - y over a held sample: mean of y over it, y at its end */
-static void lag_zoh(double y0, double u, double tau_s, double h_s, double *mean, double *end) {
-    if (tau_s <= 0.0) {
-        *mean = u;
-        *end = u;
-        return;
-    }
-    double r = h_s / tau_s;
-    double frac = -expm1(-r) / r;
-    *mean = u + (y0 - u) * frac;
-    *end = u + (y0 - u) * exp(-r);
-}
 
 void ms_actuators_apply(const ms_plant_params *p, ms_plant_state *s, double T_m, double T_c, double T_e,
                         int engine_on, double h, double *Tm_mean, double *cap_mean, double *Te_mean) {
@@ -57,16 +21,15 @@ void ms_actuators_apply(const ms_plant_params *p, ms_plant_state *s, double T_m,
     /* motor: limit, lag */
     double u_m = T_m;
     if (limits) {
-        double lim = motor_torque_limit(p->T_m_max_Nm, p->P_m_max_W, wm);
+        double lim = ms_motor_torque_limit_Nm(p->T_m_max_Nm, p->P_m_max_W, wm);
         u_m = ms_clip(u_m, -lim, lim);
     }
-    lag_zoh(s->y_m_Nm, u_m, p->tau_m_s, h, Tm_mean, &s->y_m_Nm);
+    *Tm_mean = ms_lag_zoh(s->y_m_Nm, u_m, p->tau_m_s, h, &s->y_m_Nm);
     /* clutch: force request, rate limit, lag */
     double F_cmd = ms_min(fabs(T_c) / p->K_F_m, p->F_max_N);
     double step = p->rate_F_N_s > 0.0 ? p->rate_F_N_s * h : INFINITY;
     s->F_in_N = s->F_in_N + ms_clip(F_cmd - s->F_in_N, -step, step);
-    double F_mean;
-    lag_zoh(s->F_c_N, s->F_in_N, p->tau_c_s, h, &F_mean, &s->F_c_N);
+    double F_mean = ms_lag_zoh(s->F_c_N, s->F_in_N, p->tau_c_s, h, &s->F_c_N);
     *cap_mean = p->K_F_m * ms_max(F_mean, 0.0);
     /* engine: start, governor, limits, delay, lag */
     int running = s->running != 0;
@@ -83,7 +46,7 @@ void ms_actuators_apply(const ms_plant_params *p, ms_plant_state *s, double T_m,
     s->cranking = cranking ? 1 : 0;
     double u_e = T_e + p->K_gov_Nms_rad * ms_max(w_idle - we, 0.0);
     if (limits) {
-        double hi = engine_full_load(p->T_e_peak_Nm, we) + p->T_isg_max_Nm;
+        double hi = ms_engine_full_load_Nm(p->T_e_peak_Nm, we) + p->T_isg_max_Nm;
         u_e = ms_clip(u_e, p->T_e_min_Nm, hi);
     }
     if (!running) u_e = 0.0;
@@ -95,8 +58,8 @@ void ms_actuators_apply(const ms_plant_params *p, ms_plant_state *s, double T_m,
         s->delay_line_Nm[d - 1] = u_e;
         u_e = running ? first : 0.0;
     }
-    double Te_m, y_e;
-    lag_zoh(s->y_e_Nm, u_e, p->tau_e_s, h, &Te_m, &y_e);
+    double y_e;
+    double Te_m = ms_lag_zoh(s->y_e_Nm, u_e, p->tau_e_s, h, &y_e);
     s->y_e_Nm = running ? y_e : 0.0;
     if (!running) Te_m = 0.0;
     if (cranking) Te_m = p->T_isg_max_Nm; /* the ISG cranks at its limit */

@@ -12,17 +12,6 @@ static const double MS_GL_X[5] = {0.04691007703066800, 0.23076534494715845, 0.5,
 static const double MS_GL_W[5] = {0.11846344252809454, 0.23931433524968324, 0.28444444444444444,
                                   0.23931433524968324, 0.11846344252809454};
 
-/* numpy's minimum / maximum of two scalars: NaN propagates */
-static inline double ms_np_minimum(double a, double b) {
-    if (isnan(a)) return a;
-    if (isnan(b)) return b;
-    return (a <= b) ? a : b;
-}
-static inline double ms_np_maximum(double a, double b) {
-    if (isnan(a)) return a;
-    if (isnan(b)) return b;
-    return (a >= b) ? a : b;
-}
 static inline double ms_clip(double x, double lo, double hi) { return ms_min(ms_max(x, lo), hi); }
 
 /* (e^z - 1) / z, accurate near 0 */
