@@ -145,7 +145,7 @@ def test_plant_terminates_on_an_absurd_command_and_on_overflow(batch):
     T = 0.9 * lim[:, LIM_T_NM] * np.array([1.0, 0.0, 0.0])
     done = [p.step(_command(T_m_Nm=T)).terminated for _ in range(100)]
     assert done[-1].tolist() == [True, False, False]
-    assert np.all(np.abs(p.state[1:, 0]) < lim[1:, LIM_OMEGA_RAD_S])
+    assert np.all(np.abs(p.state["omega_m_rad_s"][1:]) < lim[1:, LIM_OMEGA_RAD_S])
 
 
 # ---- strategies --------------------------------------------------------------------------------------------
