@@ -184,6 +184,8 @@ def repair(base: str, values: dict[str, Any]) -> dict[str, Any]:
             put(lo, SPECS[lo].lo)
             if flat[lo] >= flat[hi]:
                 put(hi, SPECS[hi].hi)
+    if not flat["cycle.soc_min"] < flat["cycle.soc_target"] < flat["cycle.soc_max"]:
+        put("cycle.soc_target", 0.5 * (flat["cycle.soc_min"] + flat["cycle.soc_max"]))
     # the clutch start runs on the rigid driveline with the ideal actuators only
     active = (flat["actuators.limits"] or flat["actuators.isg_start"] or flat["actuators.engine_delay_samples"] > 0
               or any(flat[f"actuators.{k}"] > 0 for k in ("engine_lag_s", "motor_lag_s", "clutch_lag_s",
@@ -444,7 +446,7 @@ RULE_FIELDS = {"controller.N_p", "controller.N_c", "clutch.mu_s", "clutch.mu_l",
                "driver.T_dem_max_Nm", "supervisor.epsilon_rad_s", "supervisor.lock_tol_rad_s", "engine.idle_rpm",
                "actuators.stall_rpm", "sim.sample_time_s", "sim.duration_s", "engine.firing_rpm",
                "cycle.hybrid_off_kmh", "cycle.hybrid_on_kmh", "cycle.hybrid_off_Nm", "cycle.hybrid_on_Nm",
-               "cycle.soc_min", "cycle.soc_max"}
+               "cycle.soc_min", "cycle.soc_max", "cycle.soc_target"}
 """Fields that appear in a rule between values (model.CROSS_CHECKS and the horizon and sample rules)."""
 
 SET_KEY = st.one_of(st.sampled_from(sorted(SPECS)), st.sampled_from(sorted(SPECS)).map(lambda k: k + "x"),

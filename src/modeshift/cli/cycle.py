@@ -48,8 +48,13 @@ CYCLE_LABELS: dict[str, str] = {
     "battery_in_kWh": "battery, charged (kWh)",
     "soc_end": "state of charge at the end",
     "soc_min": "state of charge, lowest",
+    "soc_max": "state of charge, highest",
+    "delta_soc": "state of charge, end minus start",
     "fuel_kg": "fuel (kg)",
     "fuel_l_100km": "fuel (l/100 km)",
+    "fuel_kg_soc_corrected": "fuel corrected for ΔSOC, equivalent fuel (kg)",
+    "fuel_l_100km_soc_corrected": "fuel corrected for ΔSOC, equivalent fuel (l/100 km)",
+    "engine_eta_mean": "engine brake efficiency, mean (ΔSOC correction)",
     "brake_kWh": "friction brakes (kWh)",
     "time_hybrid_s": "time in hybrid drive (s)",
     "distance_km": "distance driven (km)",
@@ -66,8 +71,9 @@ def _fmt(v: Any) -> str:
 
 
 def cycle_command(
-    cycle: Annotated[str, typer.Option("--cycle", help="udds, hwfet, wltc, synthetic, or a CSV file with a header "
-                                       "'t_s,v_kmh' (or v_m_s, v_mph).")] = "synthetic",
+    cycle: Annotated[str, typer.Option("--cycle", help="udds, hwfet, wltc, synthetic, or a CSV file with the columns "
+                                       "t_s and one of v_m_s, v_kmh, v_mph (a template: modeshift/cycles/"
+                                       "template.csv).")] = "synthetic",
     controller: Annotated[str, typer.Option("--controller", "-c", help="Strategy of the electric -> hybrid "
                                             "transitions: one of " + STRATEGIES_PLACEHOLDER + ".")] = "paper-mpc",
     scenario: Annotated[str, typer.Option("--scenario", "-s", help="Shipped scenario name or TOML file "
@@ -77,11 +83,14 @@ def cycle_command(
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Write results.json, transitions.csv, "
                                              "trajectory.parquet and the HTML report (index.html) here.")] = None,
     fmt: Annotated[str, typer.Option("--format", "-f", help="table or json.")] = "table",
+    allow_incomplete: Annotated[bool, typer.Option("--allow-incomplete", help="Exit 0 even when the run did not do "
+                                                   "its job (trace_not_followed, battery_depleted, ...).")] = False,
 ) -> None:
     """Drive a whole cycle: driver, energy manager, every transition it orders, clutch heat and wear.
 
-    Exit code: 0 the cycle ran (status ok); 1 it failed numerically or an engine stalled; 2 bad input
-    (scenario, --set, cycle file: one line naming what and where).
+    Exit code: 0 the cycle ran (status ok); 3 it ran to its end but did not do its job (trace_not_followed,
+    battery_depleted, battery_overcharged, clutch_overheated; 0 with --allow-incomplete); 1 it failed
+    numerically or an engine stalled; 2 bad input (scenario, --set, cycle file: one line naming what and where).
 
     Parameters
     ----------
@@ -97,18 +106,23 @@ def cycle_command(
         Output folder.
     fmt : str
         ``table`` or ``json``.
+    allow_incomplete : bool
+        Exit 0 on an incomplete status.
     """
     from rich.table import Table
 
-    from ..cycle import load_trace, run_cycle
+    from ..cycle import FUEL_CORRECTION_METHOD, INCOMPLETE_STATUSES, load_trace, run_cycle
 
     check_format(fmt)
     check_controller(controller)
     sc = scenario_from_options(scenario, set_)
     trace = load_trace(cycle)
+    if trace.ignored_columns:
+        err_console.print(f"note: {cycle}: uses the columns t_s and the speed; not used: "
+                          f"{', '.join(trace.ignored_columns)}", markup=False, highlight=False)
     res = run_cycle(sc, trace, controller, record=out is not None)
     doc = {"cycle": trace.name, "source": trace.source, "controller": controller, "scenario": sc.name,
-           **res.summary}
+           **res.summary, "fuel_soc_correction": FUEL_CORRECTION_METHOD}
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "results.json").write_text(dump_json(doc) + "\n")
@@ -129,6 +143,13 @@ def cycle_command(
         console.print(t)
         if out is not None:
             console.print(f"wrote {out / 'results.json'}, transitions.csv, trajectory.parquet and index.html")
-    if res.status != "ok":
-        err_console.print(f"cycle run {res.status}; exit code 1", markup=False, highlight=False)
-        raise typer.Exit(1)
+    if res.status == "ok":
+        return
+    if res.status.split(":")[0] in INCOMPLETE_STATUSES:
+        if allow_incomplete:
+            return
+        err_console.print(f"cycle run incomplete ({res.status}); exit code 3 (--allow-incomplete to exit 0)",
+                          markup=False, highlight=False)
+        raise typer.Exit(3)
+    err_console.print(f"cycle run {res.status}; exit code 1", markup=False, highlight=False)
+    raise typer.Exit(1)

@@ -16,13 +16,16 @@ for each sample is a :class:`~modeshift.signals.Mode`):
     fires; then the **synchronisation**: mode 2 speeds the running engine up, mode 3 is the strategy's law
     (the paper's MPC, the baseline, a literature law) bringing the slip to zero; then **after
     synchronisation**, mode 4, the EMS hand-over of ``ems.handover_s`` after lock-up (the phases of
-    clutch-start studies: Hu et al., Adv. Mech. Eng. 2017; Xu et al., Energies 2018).  It is aborted
+    clutch-start studies: Hu et al., Adv. Mech. Eng. 2017; Xu et al., Energies 2018).  The motor stays
+    within its rating in every mode (:func:`_motor_within_rating`): while cranking the driver's torque keeps
+    priority and the clutch's capacity is cut to the motor's headroom (the start pauses, the clutch open,
+    while the headroom is below ``cycle.crank_min_Nm``).  It is aborted
     (clutch opened, engine off, ``PH_EV``) if it has not completed within ``supervisor.transition_timeout_s``,
     if the motor falls below the engine's idle speed, or if the clutch reaches
     ``supervisor.clutch_temp_max_C``.
 ``PH_HYBRID`` (mode 4)
-    clutch clamped; the engine moves towards ``ems.engine_share * (T_req + T_hold)`` (plus
-    ``cycle.charge_Nm`` below ``cycle.soc_min``; 0 when the driver brakes: overrun fuel cut), limited by
+    clutch clamped; the engine moves towards ``ems.engine_share * (T_req + T_hold) + T_chg`` (the
+    charge-sustaining load-point shift below; 0 when the driver brakes: overrun fuel cut), limited by
     the full-load curve (``actuators.engine_T_peak_Nm``) and by ``ems.engine_rate_Nm_s``; the motor gives
     the rest, ``T_m = T_req + T_hold - T_e``: the locked engine's own drag and inertia are compensated
     (``T_hold`` below, faded in at ``ems.engine_rate_Nm_s`` after the hand-over), so that the hybrid
@@ -35,16 +38,22 @@ for each sample is a :class:`~modeshift.signals.Mode`):
     hole) and the clutch then transmits nothing.
 ``PH_RELEASE`` (mode 7): the clutch capacity is released at ``supervisor.release_rate_Nm_s`` (the engine still
     carries itself); at zero capacity the engine is shut down (fuel cut; it runs down on its own drag)
-    and the drive is electric.
+    and the drive is electric.  In both the motor stays within its rating (the shortfall is recorded).
 
 The energy manager (rule based) orders a change only after ``cycle.min_dwell_s`` in the current mode:
 
 * electric -> hybrid when the driver asks for traction (``T_req > 0``), the vehicle is at least at
   ``cycle.hybrid_min_kmh`` and either its speed is at least ``cycle.hybrid_on_kmh``, or ``T_req`` at least
-  ``cycle.hybrid_on_Nm``, or the battery is below ``cycle.soc_min``;
+  ``cycle.hybrid_on_Nm``, or the battery is below the charge threshold ``soc_on = soc_min + 0.75 (soc_target -
+  soc_min)`` (:data:`SOC_ON_FRACTION`; 0.55 with the defaults);
 * hybrid -> electric when the vehicle is below ``cycle.hybrid_min_kmh`` (forced, no dwell: the locked engine
   would fall below idle), or below ``cycle.hybrid_off_kmh`` with ``T_req`` below ``cycle.hybrid_off_Nm`` and
-  the battery at or above ``cycle.soc_min`` (hysteresis against the "on" thresholds).
+  the battery at or above ``soc_on`` (hysteresis against the "on" thresholds).
+
+Charge sustaining: in hybrid drive the engine's load point is shifted by ``T_chg = cycle.charge_Nm x``, with
+``x = (soc_target - soc) / (soc_target - soc_min)`` below the target and ``-(soc - soc_target) / (soc_max -
+soc_target)`` above it, saturated at +-1 (:func:`_charge_torque`): the engine charges the battery through
+the motor below ``cycle.soc_target`` and leaves more of the demand to the motor above it.
 
 Clutch temperature.  Before an electric -> hybrid transition the supervisor predicts its friction heat,
 ``W = J'_e w_m^2`` with the clutch start (what accelerating the engine inertia from rest through a slipping
@@ -69,6 +78,7 @@ import math
 import numba as nb
 import numpy as np
 
+from .. import physics
 from ..scenario import ScenarioBatch
 from ..signals import Mode
 from . import layout as C
@@ -94,6 +104,11 @@ WHY_NAMES = {0: "", WHY_TIMEOUT: "timeout", WHY_LOW_SPEED: "motor below engine i
 
 _EV, _SPEEDUP, _SLIP, _LOCKED = int(Mode.EV), int(Mode.SPEEDUP), int(Mode.SLIP), int(Mode.LOCKED)
 _HANDBACK, _RELEASE = int(Mode.HANDBACK), int(Mode.RELEASE)
+_CRANK = int(Mode.CRANK)
+
+SOC_ON_FRACTION = 0.75
+"""Where the charge threshold lies between ``cycle.soc_min`` (0) and ``cycle.soc_target`` (1): below it the
+engine is wanted wherever it may run, and electric drive is ordered again only at or above it."""
 
 # ---- constants (one row per scenario) ---------------------------------------------------------
 CP_R_OVER_I = 0  # R / i, m
@@ -128,7 +143,10 @@ CP_SHARE = 28  # engine share of the demand in hybrid drive
 CP_HANDOVER = 29  # ems.handover_s
 CP_W_IDLE = 30  # rad/s
 CP_TS = 31  # sample time, s
-N_CP = 32
+CP_SOC_TARGET = 32  # the charge-sustaining target
+CP_CRANK_MIN = 33  # least crank capacity when the motor's headroom is smaller, N m
+CP_SOC_ON = 34  # below it the engine is wanted wherever it may run (charging)
+N_CP = 35
 
 # ---- memory (one row per scenario) -------------------------------------------------------------
 CS_PHASE = 0
@@ -198,6 +216,9 @@ def pack_cycle(batch: ScenarioBatch) -> np.ndarray:
     P[:, CP_HANDOVER] = v["ems.handover_s"]
     P[:, CP_W_IDLE] = v["engine.idle_rpm"] * (2.0 * math.pi / 60.0)
     P[:, CP_TS] = Ts
+    P[:, CP_SOC_TARGET] = v["cycle.soc_target"]
+    P[:, CP_CRANK_MIN] = np.minimum(v["cycle.crank_min_Nm"], v["supervisor.crank_capacity_Nm"])
+    P[:, CP_SOC_ON] = v["cycle.soc_min"] + SOC_ON_FRACTION * (v["cycle.soc_target"] - v["cycle.soc_min"])
     return P
 
 
@@ -214,7 +235,8 @@ def cycle_reset(cp, cs) -> None:
 
 @nb.njit(cache=True, inline="always")
 def _motor_limit(cp, wm: float) -> float:
-    return min(cp[CP_TM_MAX], cp[CP_PM_MAX] / max(abs(wm), 1e-9))
+    # the motor's rating, the one rule of the plant's actuators and the limiter
+    return physics.motor_torque_limit_Nm(cp[CP_TM_MAX], cp[CP_PM_MAX], wm)
 
 
 @nb.njit(cache=True, inline="always")
@@ -288,6 +310,52 @@ def _no_lockup(cmd) -> None:
 
 
 @nb.njit(cache=True, _nrt=False)
+def _charge_torque(cp, soc: float) -> float:
+    """The charge-sustaining load-point shift: ``cycle.charge_Nm`` times the distance of the state of charge from
+    ``cycle.soc_target``, as a fraction of the half-window towards ``soc_min`` (charging, positive) or
+    ``soc_max`` (discharging, negative), saturated at 1."""
+    tgt = cp[CP_SOC_TARGET]
+    if soc < tgt:
+        x = min((tgt - soc) / max(tgt - cp[CP_SOC_MIN], 1e-9), 1.0)
+    else:
+        x = -min((soc - tgt) / max(cp[CP_SOC_MAX] - tgt, 1e-9), 1.0)
+    return cp[CP_CHARGE] * x
+
+
+@nb.njit(cache=True, _nrt=False)
+def _motor_within_rating(cp, ss, est_on: bool, ym: float, soc: float, Treq: float, cmd) -> None:
+    """The motor's command of an engagement within its rating (the strategy's memory of its last command too).
+
+    Cranking: the driver's torque keeps priority.  The clutch's capacity is cut to the motor's headroom
+    ``T_lim - T_req`` (the motor gives ``T_req`` plus the capacity, within its limit); where the headroom is
+    below ``cycle.crank_min_Nm`` (a capacity that would barely turn the engine, heating the clutch for
+    nothing) the cranking pauses with the clutch open, and goes on when the demand leaves room: the start is
+    extended, and aborted at ``supervisor.transition_timeout_s``.  Other modes: the strategy's motor torque
+    clipped to ``[-T_lim, T_lim]`` (the driving side 0 with an empty battery).
+    """
+    lim = _drive_limit(cp, ym, soc)
+    low = -_motor_limit(cp, ym)
+    T_m = cmd[C.C_TM]
+    T_c = cmd[C.C_TC]
+    if int(cmd[C.C_MODE]) == _CRANK:
+        head = lim - Treq
+        cap = min(head, cp[CP_CRANK_CAP]) if head >= cp[CP_CRANK_MIN] else 0.0
+        T_c = -cap
+        T_m = Treq + cap
+    T_m = min(max(T_m, low), lim)
+    if T_m != cmd[C.C_TM] or T_c != cmd[C.C_TC]:
+        cmd[C.C_TM] = T_m
+        cmd[C.C_TC] = T_c
+        ss[C.SS_UPREV + 0] = T_m
+        ss[C.SS_UPREV + 1] = T_c
+        ss[C.SS_LIMPREV + 0] = T_m
+        ss[C.SS_LIMPREV + 1] = T_c
+        if est_on:
+            ss[C.SS_CMDPREV + 0] = T_m
+            ss[C.SS_CMDPREV + 1] = T_c
+
+
+@nb.njit(cache=True, _nrt=False)
 def cycle_step(cp, cs, law_kind, est_kind, lim_kind, sp, ss, lp, ls, li, j, t, ym, ye, Treq, soc, T_clutch,  # noqa: C901
                cmd, wk) -> None:
     """One sample of the energy manager and the cycle supervisor (module docstring) for scenario ``j``.
@@ -307,7 +375,7 @@ def cycle_step(cp, cs, law_kind, est_kind, lim_kind, sp, ss, lp, ls, li, j, t, y
     dwell_ok = t - cs[CS_T_MODE] >= cp[CP_DWELL]
     Ts = cp[CP_TS]
     if ph == PH_EV:
-        want = Treq > 0.0 and v >= cp[CP_V_MIN] and (v >= cp[CP_V_ON] or Treq >= cp[CP_T_ON] or soc < cp[CP_SOC_MIN])
+        want = Treq > 0.0 and v >= cp[CP_V_MIN] and (v >= cp[CP_V_ON] or Treq >= cp[CP_T_ON] or soc < cp[CP_SOC_ON])
         if want and dwell_ok:
             cstart = cp[CP_CSTART] != 0.0
             heat = cp[CP_JE] * ym * ym if cstart else cp[CP_JE] * cp[CP_EPS] * ym
@@ -327,7 +395,7 @@ def cycle_step(cp, cs, law_kind, est_kind, lim_kind, sp, ss, lp, ls, li, j, t, y
             cs[CS_REFUSING] = 0.0
     elif ph == PH_HYBRID:
         forced = v < cp[CP_V_MIN] or ym < 1.05 * cp[CP_W_IDLE]
-        want = v < cp[CP_V_OFF] and Treq < cp[CP_T_OFF] and soc >= cp[CP_SOC_MIN]
+        want = v < cp[CP_V_OFF] and Treq < cp[CP_T_OFF] and soc >= cp[CP_SOC_ON]
         if forced or (want and dwell_ok):
             ph = PH_HANDBACK
             cs[CS_T_START] = t
@@ -336,6 +404,7 @@ def cycle_step(cp, cs, law_kind, est_kind, lim_kind, sp, ss, lp, ls, li, j, t, y
     if ph == PH_ENGAGE:
         # synchronisation and after-synchronisation: the strategy's own supervisor and law
         strategy_step(law_kind, est_kind, lim_kind, sp, ss, lp, ls, li, j, t, ym, ye, Treq, cmd, wk)
+        _motor_within_rating(cp, ss, est_kind == C.EST_KALMAN, ym, soc, Treq, cmd)
         mode = int(cmd[C.C_MODE])
         tl = ss[C.SS_TLOCK]
         hot = T_clutch >= cp[CP_TEMP_MAX]
@@ -367,7 +436,7 @@ def cycle_step(cp, cs, law_kind, est_kind, lim_kind, sp, ss, lp, ls, li, j, t, y
         comp = cs[CS_COMP] + min(max(T_hold - cs[CS_COMP], -step), step)
         cs[CS_COMP] = comp
         if Treq > 0.0:
-            target = cp[CP_SHARE] * (Treq + comp) + (cp[CP_CHARGE] if soc < cp[CP_SOC_MIN] else 0.0)
+            target = cp[CP_SHARE] * (Treq + comp) + _charge_torque(cp, soc)
         else:
             target = 0.0  # overrun: fuel cut, the motor recuperates
         target = min(max(target, 0.0), full)
@@ -400,7 +469,7 @@ def cycle_step(cp, cs, law_kind, est_kind, lim_kind, sp, ss, lp, ls, li, j, t, y
             cap = max(cs[CS_CAP] - cp[CP_RELEASE_STEP], 0.0)
         cs[CS_TE] = T_e
         cs[CS_CAP] = cap
-        T_m = Treq + comp - T_e
+        T_m = min(max(Treq + comp - T_e, -_motor_limit(cp, ym)), _drive_limit(cp, ym, soc))
         cmd[C.C_TM] = T_m
         cmd[C.C_TC] = -cap
         cmd[C.C_TE] = T_e

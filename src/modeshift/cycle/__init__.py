@@ -33,11 +33,21 @@ from ..plant import layout as PL
 from ..plant.thermal import thermal_decay
 from ..scenario import Scenario, ScenarioBatch
 from . import loop
+from .checks import (
+    FUEL_CORRECTION_METHOD,
+    INCOMPLETE_STATUSES,
+    check_grade,
+    check_size,
+    check_trace,
+    incomplete_reasons,
+    soc_corrected_fuel_kg,
+)
 from .driver import N_DS, lookahead_reference, pack_driver
 from .traces import BUILTIN_CYCLES, CycleError, Trace, load_trace, parse_trace_csv
 
 __all__ = ["run_cycle", "run_cycle_batch", "CycleResult", "CycleBatchResult", "Trace", "CycleError", "load_trace",
-           "parse_trace_csv", "BUILTIN_CYCLES", "JERK_LIMITS_M_S3", "CYCLE_METRIC_KEYS", "cycle_summary"]
+           "parse_trace_csv", "BUILTIN_CYCLES", "JERK_LIMITS_M_S3", "CYCLE_METRIC_KEYS", "cycle_summary",
+           "INCOMPLETE_STATUSES", "FUEL_CORRECTION_METHOD"]
 
 
 CYCLE_METRIC_KEYS = (
@@ -45,8 +55,9 @@ CYCLE_METRIC_KEYS = (
     "jerk_p50_m_s3", "jerk_max_m_s3", "n_jerk_over_10", "n_jerk_over_17_64", "friction_work_total_J",
     "friction_work_worst_J", "clutch_temp_peak_C", "wear_mm3", "wear_depth_um", "trace_error_rms_m_s",
     "trace_error_max_m_s", "torque_shortfall_max_Nm", "motor_drive_kWh", "motor_regen_kWh", "engine_kWh",
-    "battery_out_kWh", "battery_in_kWh", "soc_end", "soc_min", "fuel_kg", "fuel_l_100km", "brake_kWh",
-    "time_hybrid_s", "distance_km",
+    "battery_out_kWh", "battery_in_kWh", "soc_end", "soc_min", "soc_max", "delta_soc", "fuel_kg", "fuel_l_100km",
+    "fuel_kg_soc_corrected", "fuel_l_100km_soc_corrected", "engine_eta_mean", "brake_kWh", "time_hybrid_s",
+    "distance_km",
 )
 """One cycle's results (:func:`cycle_summary`), in table order; also the columns of a cycle sweep."""
 
@@ -100,7 +111,8 @@ class CycleBatchResult:
     res: np.ndarray
     """``(B, N_RES)``, columns :data:`~modeshift.cycle.loop.RES_NAMES`."""
     tr: np.ndarray
-    """``(B, MAX_TR, N_TR)`` transition rows, columns :data:`~modeshift.cycle.loop.TR_NAMES`."""
+    """``(B, rows, N_TR)`` transition rows (room for every transition of the batch's busiest run), columns
+    :data:`~modeshift.cycle.loop.TR_NAMES`."""
     rec: np.ndarray | None
     """``(B, N_REC, N)`` recorded samples or None."""
     batch: ScenarioBatch
@@ -125,6 +137,15 @@ class CycleBatchResult:
             s += f" at t = {self.res[j, loop.R_FAILT]:.4f} s"
         if code == 0 and self.res[j, loop.R_STALL] != 0.0:
             s = "stalled"
+        if s == "ok":
+            v = self.batch.values
+            raw = dict(zip(loop.RES_NAMES, self.res[j].tolist(), strict=True))
+            n = int(np.floor(self.trace.duration_s / self.Ts + 1e-9))
+            why = incomplete_reasons(raw, _trace_distance_m(self.trace, n * self.Ts), float(v["cycle.soc0"][j]),
+                                     float(v["cycle.soc_min"][j]), float(v["cycle.soc_max"][j]),
+                                     float(v["supervisor.clutch_temp_max_C"][j]))
+            if why:
+                s = "; ".join(why)
         return s
 
     def transitions(self, j: int) -> Any:
@@ -137,7 +158,7 @@ class CycleBatchResult:
         """
         import pandas as pd
 
-        n = min(int(self.res[j, loop.R_NTR]), loop.MAX_TR)
+        n = min(int(self.res[j, loop.R_NTR]), self.tr.shape[1])
         df = pd.DataFrame(self.tr[j, :n], columns=list(loop.TR_NAMES))
         df["kind"] = [KIND_NAMES.get(int(k), str(k)) for k in df["kind"]]
         df["outcome"] = [("running", "completed", "aborted", "refused")[int(o)] for o in df["outcome"]]
@@ -172,7 +193,9 @@ class CycleBatchResult:
         """
         v = self.batch.values
         return cycle_summary(self.res[j], self.tr[j], self.status(j), float(v["clutch.facing_area_m2"][j]),
-                             float(v["cycle.fuel_density_kg_l"][j]))
+                             float(v["cycle.fuel_density_kg_l"][j]),
+                             battery={k: float(v[f"cycle.{k}"][j]) for k in _BATTERY_KEYS}
+                             | {"engine_T_peak_Nm": float(v["actuators.engine_T_peak_Nm"][j])})
 
     def result(self, j: int = 0) -> CycleResult:
         """Scenario ``j``'s :class:`CycleResult`.
@@ -187,15 +210,29 @@ class CycleBatchResult:
                            dict(zip(loop.RES_NAMES, self.res[j].tolist(), strict=True)))
 
 
+_BATTERY_KEYS = ("soc0", "battery_kWh", "motor_eff", "battery_eff", "fuel_lhv_MJ_kg", "engine_eta_ind",
+                 "engine_friction_Nm")
+
+
+def _trace_distance_m(trace: Trace, t_end_s: float) -> float:
+    """The trace's distance from 0 to ``t_end_s`` (trapezoid of the linear interpolation), m."""
+    t = trace.t_s
+    v = trace.v_m_s
+    k = int(np.searchsorted(t, t_end_s, side="right"))
+    tt = np.concatenate([t[:k], [t_end_s]])
+    vv = np.concatenate([v[:k], [np.interp(t_end_s, t, v)]])
+    return float(np.trapezoid(vv, tt))
+
+
 def cycle_summary(res: np.ndarray, tr: np.ndarray, status: str, facing_area_m2: float,
-                  fuel_density_kg_l: float) -> dict[str, Any]:
+                  fuel_density_kg_l: float, battery: dict[str, float] | None = None) -> dict[str, Any]:
     """The results of one cycle (:data:`CYCLE_METRIC_KEYS`) from the loop's rows.
 
     Parameters
     ----------
     res : ndarray, shape (N_RES,)
         The loop's results of the scenario.
-    tr : ndarray, shape (MAX_TR, N_TR)
+    tr : ndarray, shape (rows, N_TR)
         Its transition rows.
     status : str
         Its run status.
@@ -203,12 +240,16 @@ def cycle_summary(res: np.ndarray, tr: np.ndarray, status: str, facing_area_m2: 
         Clutch facing area (worn depth).
     fuel_density_kg_l : float
         Fuel density (litres).
+    battery : dict, optional
+        ``cycle.soc0``, ``battery_kWh``, ``motor_eff``, ``battery_eff``, ``fuel_lhv_MJ_kg``, ``engine_eta_ind``,
+        ``engine_friction_Nm`` (without ``cycle.``) and ``engine_T_peak_Nm``: the ΔSOC-corrected fuel
+        (:data:`FUEL_CORRECTION_METHOD`); without them it is NaN.
 
     Returns
     -------
     dict
     """
-    n = min(int(res[loop.R_NTR]), loop.MAX_TR)
+    n = min(int(res[loop.R_NTR]), tr.shape[0])
     rows = tr[:n]
     kind = rows[:, loop.T_KIND]
     out = rows[:, loop.T_OUT]
@@ -220,6 +261,14 @@ def cycle_summary(res: np.ndarray, tr: np.ndarray, status: str, facing_area_m2: 
     dist_km = res[loop.R_DIST] / 1000.0
     fuel_l = res[loop.R_FUEL] / fuel_density_kg_l
     nan = float("nan")
+    fuel_corr = eta_e = d_soc = nan
+    if battery is not None:
+        b = battery
+        d_soc = float(res[loop.R_SOCEND] - b["soc0"])
+        fuel_corr, eta_e = soc_corrected_fuel_kg(
+            float(res[loop.R_FUEL]), float(res[loop.R_EENG]), b["soc0"], float(res[loop.R_SOCEND]),
+            b["battery_kWh"] * 3.6e6, b["motor_eff"], b["battery_eff"], b["fuel_lhv_MJ_kg"] * 1e6,
+            b["engine_eta_ind"], b["engine_friction_Nm"], b["engine_T_peak_Nm"])
     return {
         "status": status,
         "n_ev_to_hybrid": int(np.sum(done & (kind == KIND_EV_TO_HYBRID))),
@@ -246,8 +295,13 @@ def cycle_summary(res: np.ndarray, tr: np.ndarray, status: str, facing_area_m2: 
         "battery_in_kWh": float(res[loop.R_BIN] * kwh),
         "soc_end": float(res[loop.R_SOCEND]),
         "soc_min": float(res[loop.R_SOCMIN]),
+        "soc_max": float(res[loop.R_SOCMAX]),
+        "delta_soc": d_soc,
         "fuel_kg": float(res[loop.R_FUEL]),
         "fuel_l_100km": float(fuel_l / dist_km * 100.0) if dist_km > 0 else nan,
+        "fuel_kg_soc_corrected": float(fuel_corr),
+        "fuel_l_100km_soc_corrected": float(fuel_corr / fuel_density_kg_l / dist_km * 100.0) if dist_km > 0 else nan,
+        "engine_eta_mean": float(eta_e),
         "brake_kWh": float(res[loop.R_BRAKE] * kwh),
         "time_hybrid_s": float(res[loop.R_THYB]),
         "distance_km": float(dist_km),
@@ -303,7 +357,8 @@ def run_cycle_batch(batch: ScenarioBatch, trace: Trace, controller: str = "paper
     from ..control import make_strategy
 
     Ts = float(batch["sim.sample_time_s"])
-    N = int(np.floor(trace.duration_s / Ts + 1e-9))
+    check_trace(trace)
+    N = check_size(trace.duration_s, Ts, batch.size, loop.N_REC, loop.MAX_TR, loop.N_TR, record)
     if N < 2:
         raise CycleError(f"--cycle {trace.name}: {trace.duration_s:g} s; allowed: at least two samples of "
                          f"sim.sample_time_s ({Ts:g} s)")
@@ -312,6 +367,7 @@ def run_cycle_batch(batch: ScenarioBatch, trace: Trace, controller: str = "paper
     except ValueError as exc:
         raise InputError(str(exc)) from None
     _check_supported(batch, strat)
+    check_grade(batch.values)
     B = batch.size
     # in a drive cycle the energy manager orders each transition: the strategy's own start rule is always met
     strat.params[:, C.SP_VSWITCH] = -1.0
@@ -334,14 +390,29 @@ def run_cycle_batch(batch: ScenarioBatch, trace: Trace, controller: str = "paper
     VREF, AREF, VTR = lookahead_reference(trace.t_s, trace.v_m_s, Ts, N, float(tau[0]))
     REC = np.full((B, loop.N_REC, N), np.nan) if record else np.zeros((1, loop.N_REC, 1))
     RES = np.zeros((B, loop.N_RES))
-    TR = np.zeros((B, loop.MAX_TR, loop.N_TR))
     seed = int(batch["sensors.seed"])
     par = (B >= 2) if parallel is None else parallel
     run = loop.run_cycles if par else loop.run_cycles_serial
-    law = strat.law
-    run(*strat.kinds, strat.params, strat.state, law.params, strat.law_state, strat.law_int, PP, PS, CP, CS, DP, DS,
-        XP, VREF, AREF, VTR, seed, N, Ts, energies, record, REC, RES, TR)
-    strat.close()
+    rows = loop.MAX_TR
+    while True:
+        # the transition rows: MAX_TR to begin with; a run that had more counted them all, and runs again
+        # (deterministically) with room for every one
+        TR = np.zeros((B, rows, loop.N_TR))
+        law = strat.law
+        run(*strat.kinds, strat.params, strat.state, law.params, strat.law_state, strat.law_int, PP, PS, CP, CS, DP,
+            DS, XP, VREF, AREF, VTR, seed, N, Ts, energies, record, REC, RES, TR)
+        strat.close()
+        most = int(RES[:, loop.R_NTR].max()) if B else 0
+        if most <= rows:
+            break
+        check_size(trace.duration_s, Ts, B, loop.N_REC, most, loop.N_TR, record)
+        rows = most
+        strat = make_strategy(controller, batch)
+        strat.params[:, C.SP_VSWITCH] = -1.0
+        strat.params[:, C.SP_IDLE0] = 0.0
+        PS[:] = 0.0
+        CS[:] = 0.0
+        DS[:] = 0.0
     return CycleBatchResult(strat.name, trace, Ts, RES, TR, REC if record else None, batch)
 
 

@@ -69,11 +69,11 @@ RES_NAMES = (
     "max_abs_jerk_m_s3", "status_code", "fail_time_s",
     # exact energies of the plant (with energies=True) for the energy balance
     "E_motor_J", "E_engine_J", "E_viscous_J", "E_road_J", "E_brake_J", "E_isg_J", "E_standstill_J", "KE0_J",
-    "KE1_J", "n_transitions", "stalled",
+    "KE1_J", "n_transitions", "stalled", "soc_max",
 )
 (R_DIST, R_ERMS, R_EMAX, R_WSL, R_TPEAK, R_TEND, R_QCONV, R_WEAR, R_EMD, R_EMR, R_EENG, R_BOUT, R_BIN, R_SOCEND,
  R_SOCMIN, R_FUEL, R_BRAKE, R_THYB, R_JMAX, R_STATUS, R_FAILT, R_XEM, R_XEE, R_XEV, R_XER, R_XEB, R_XEISG,
- R_XESTILL, R_KE0, R_KE1, R_NTR, R_STALL) = range(len(RES_NAMES))
+ R_XESTILL, R_KE0, R_KE1, R_NTR, R_STALL, R_SOCMAX) = range(len(RES_NAMES))
 N_RES = len(RES_NAMES)
 ST_OK, ST_BUDGET, ST_BAD_COMMAND, ST_BAD_STATE = 0, 1, 2, 3
 
@@ -83,6 +83,8 @@ TR_NAMES = ("kind", "t_start_s", "t_end_s", "outcome", "why", "max_abs_jerk_m_s3
 T_KIND, T_START, T_END, T_OUT, T_WHY, T_JERK, T_WSL, T_TPEAK, T_SHORT, T_HOLE, T_V = range(len(TR_NAMES))
 N_TR = len(TR_NAMES)
 MAX_TR = 1000
+"""Transition rows a run starts with; every transition is counted (``n_transitions``) beyond them, and a
+run that had more runs again with room for all (:func:`modeshift.cycle.run_cycle_batch`)."""
 OUT_RUNNING, OUT_COMPLETED, OUT_ABORTED, OUT_REFUSED = 0, 1, 2, 3
 POST_S = 0.5  # the comfort window after a transition's end, s
 
@@ -115,10 +117,12 @@ def _cycle_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, CP, 
     soc = xp[XP_SOC0]
     res[R_TPEAK] = Tcl
     res[R_SOCMIN] = soc
+    res[R_SOCMAX] = soc
     res[R_FAILT] = np.nan
     res[R_JMAX] = 0.0
     a_prev = np.nan
     ntr = 0
+    rows = tr.shape[0]  # every transition is counted; rows beyond the room are not written
     open_row = -1  # transition row whose window is open
     post_end = np.inf
     err2 = 0.0
@@ -186,6 +190,7 @@ def _cycle_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, CP, 
             res[R_BIN] -= Pb * Ts
         soc -= Pb * Ts / xp[XP_ECAP]
         res[R_SOCMIN] = min(res[R_SOCMIN], soc)
+        res[R_SOCMAX] = max(res[R_SOCMAX], soc)
         fuel = 0.0
         if s[L.S_ENG] != 0.0 and out[L.O_TE] > 0.0:
             res[R_EENG] += Pe * Ts
@@ -212,7 +217,7 @@ def _cycle_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, CP, 
         # ---- transition records
         ev = int(cs[CS_EVENT])
         if ev == EV_STARTED:
-            if ntr < MAX_TR:
+            if ntr < rows:
                 tr[ntr, :] = 0.0
                 tr[ntr, T_KIND] = cs[CS_EVENT_KIND]
                 tr[ntr, T_START] = t
@@ -226,7 +231,7 @@ def _cycle_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, CP, 
             ntr += 1
             post_end = np.inf
         elif ev == EV_REFUSED:
-            if ntr < MAX_TR:
+            if ntr < rows:
                 tr[ntr, :] = 0.0
                 tr[ntr, T_KIND] = cs[CS_EVENT_KIND]
                 tr[ntr, T_START] = t

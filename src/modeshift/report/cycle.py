@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..cycle.checks import FUEL_CORRECTION_METHOD
 from ..metrics import JERK_LIMITS_M_S3
 from ..scenario import Scenario
 
@@ -178,6 +179,7 @@ def write_cycle_report(result: Any, scenario: Scenario, out: Path) -> Path:
             f"<h1>Drive cycle {_e(result.trace.name)}: {_e(result.controller)} on {_e(result.scenario)}</h1>"
             f"<p class='note'>Trace: {_e(result.trace.source)}, {result.trace.duration_s:g} s, "
             f"{result.trace.distance_m / 1000:.2f} km. Status: {_e(result.status)}.</p>"
+            f"<p class='note'>Fuel corrected for ΔSOC: {_e(FUEL_CORRECTION_METHOD)}.</p>"
             f"<h2>Results</h2><table><tr><th class='l'>result</th><th>value</th></tr>{rows}</table>"
             f"<h2>Figures</h2>{fig_html}"
             f"<h2>Transitions</h2><div class='wrap'><table><tr>{head}</tr>{body}</table></div>"

@@ -678,8 +678,18 @@ class Cycle:
                         default=0.4, lo=0, hi=1, why="a fraction, below cycle.soc_max")
     soc_max: float = _f("-", "highest state of charge: above it the motor does not recuperate (friction brakes)",
                         default=0.8, lo=0, hi=1, why="a fraction, above cycle.soc_min")
-    charge_Nm: float = _f("N m", "extra engine torque that charges the battery in hybrid drive below "
-                          "cycle.soc_min", default=20.0, lo=0, hi=500, why="0 to 500 N m")
+    soc_target: float = _f("-", "charge-sustaining target of the state of charge: below it the engine's load point "
+                           "is raised to charge, above it lowered", default=0.6, lo=0, hi=1,
+                           why="a fraction, between cycle.soc_min and cycle.soc_max")
+    charge_Nm: float = _f("N m", "largest load-point shift of the engine in hybrid drive (charge-sustaining): at "
+                          "cycle.soc_min and below it charges with this much extra torque, in proportion to the "
+                          "distance from cycle.soc_target in between, and gives as much less at cycle.soc_max",
+                          default=80.0, lo=0, hi=500, why="0 to 500 N m")
+    crank_min_Nm: float = _f("N m", "least clutch capacity while the clutch cranks the engine in a drive cycle: the "
+                             "capacity is cut to the motor's headroom above the driver's demand, but not below this",
+                             default=40.0, lo=1, hi=2000,
+                             why="1 N m to 2000 N m, above engine.crank_drag_Nm to be of use; the smaller of it and "
+                                 "supervisor.crank_capacity_Nm applies")
     motor_eff: float = _f("-", "traction motor and inverter efficiency (both directions)", default=0.9, lo=0.5,
                           hi=1, why="0.5 to 1; permanent-magnet drives reach 0.85-0.95 over a cycle")
     battery_eff: float = _f("-", "battery efficiency, charge and discharge alike (coulombic times voltage)",

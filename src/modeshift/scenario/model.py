@@ -293,6 +293,10 @@ CROSS_CHECKS: tuple[CrossCheck, ...] = (
                lambda f: f["cycle.hybrid_off_Nm"] >= f["cycle.hybrid_on_Nm"]),
     CrossCheck("cycle.soc_min", "cycle.soc_max", "< cycle.soc_max", "the battery's window",
                lambda f: f["cycle.soc_min"] >= f["cycle.soc_max"]),
+    CrossCheck("cycle.soc_target", "cycle.soc_min", "> cycle.soc_min", "the target lies inside the battery's window",
+               lambda f: f["cycle.soc_target"] <= f["cycle.soc_min"]),
+    CrossCheck("cycle.soc_target", "cycle.soc_max", "< cycle.soc_max", "the target lies inside the battery's window",
+               lambda f: f["cycle.soc_target"] >= f["cycle.soc_max"]),
 )
 """Rules between numeric values that may vary inside a batch (checked row by row by ScenarioBatch.broadcast)."""
 
