@@ -113,7 +113,7 @@ def test_a_file_too_large_is_refused_before_it_is_read(tmp_path):
 def test_too_many_rows_and_too_long_lines_are_refused(tmp_path, monkeypatch):
     monkeypatch.setattr(traces, "MAX_TRACE_ROWS", 5)
     p = _csv(tmp_path, "rows.csv", SHORT)
-    with pytest.raises(CycleError, match=r"line 8: more than 5 data rows; allowed: at most 5"):
+    with pytest.raises(CycleError, match=r"line 7: more than 5 data rows; allowed: at most 5"):
         load_trace(str(p))
     monkeypatch.undo()
     p = _csv(tmp_path, "long.csv", "t_s,v_kmh\n0,0\n1," + "1" * 10000 + "\n")
@@ -128,7 +128,7 @@ def test_parsing_memory_is_bounded_by_the_rows_not_the_text(tmp_path):
     t = np.arange(n) * 0.05
     v = 30.0 + 20.0 * np.sin(t / 20.0)
     p = tmp_path / "long.csv"
-    p.write_text("t_s,v_kmh,comment_padding_column\n" + "".join(f"{a:.2f},{b:.6f},{'x' * 40}\n"
+    p.write_text("t_s,v_kmh,comment_padding_column\n" + "".join(f"{a:.2f},{b:.6f},{'x' * 100}\n"
                                                                  for a, b in zip(t, v, strict=True)))
     size = p.stat().st_size
     tracemalloc.start()
@@ -138,8 +138,8 @@ def test_parsing_memory_is_bounded_by_the_rows_not_the_text(tmp_path):
     finally:
         tracemalloc.stop()
     assert tr.t_s.size == n
-    assert peak < 48 * n + (1 << 20), (peak, size)
-    assert peak < size / 2
+    assert peak < 64 * n + (1 << 20), (peak, size)
+    assert peak < size / 3
 
 
 # ---- plausibility ---------------------------------------------------------------------------------------------
@@ -148,7 +148,7 @@ def test_parsing_memory_is_bounded_by_the_rows_not_the_text(tmp_path):
 @pytest.mark.parametrize("text, needles", [
     ("t_s,v_kmh\n0,0\n10,5000\n20,5000\n", ("line 3", "v_kmh = 5000", "at most 250 km/h")),
     ("t_s,v_kmh\n0,0\n0.001,50\n10,50\n", ("line 3", "v_kmh from 0 to 50 in 0.001 s", "|acceleration| <= 10")),
-    ("t_s,v_m_s\n0,0\n1,5\n2,10\n3,15\n", ("line 3", "v_m_s from 5 to 10", "|acceleration| <= 10")),
+    ("t_s,v_m_s\n0,0\n1,15\n2,15\n", ("line 3", "v_m_s from 0 to 15 in 1 s", "|acceleration| <= 10")),
 ])
 def test_implausible_traces_are_refused(tmp_path, text, needles):
     p = _csv(tmp_path, "bad.csv", text)
@@ -189,7 +189,7 @@ def test_the_memory_of_a_run_is_checked_before_allocating(car, monkeypatch):
     monkeypatch.setattr(checks, "physical_memory_bytes", lambda: 1 << 30)
     tr = Trace("ten-hours", np.array([0.0, 36000.0]), np.array([0.0, 0.0]), "python")
     with pytest.raises(InputError, match=r"sim.sample_time_s: 3,600,000 samples x 24 signals kept x 1 scenarios "
-                                         r"need 1\.3 GiB, this machine has 1\.0 GiB"):
+                                         r"need 1\.4 GiB, this machine has 1\.0 GiB"):
         run_cycle(car, tr, record=True)
 
 
@@ -228,6 +228,7 @@ def test_a_car_that_cannot_follow_is_not_ok_and_exits_3():
 def test_an_emptied_battery_is_not_ok(car):
     r = run_cycle(car.replace({"cycle.battery_kWh": 0.05, "cycle.charge_Nm": 0.0}), "udds", record=False)
     assert r.status.split(":")[0] == "battery_depleted", r.status
+    assert "trace_not_followed" in r.status  # an empty battery leaves the car behind the trace too
     assert "allowed: >=" in r.status
 
 

@@ -19,10 +19,11 @@ for each sample is a :class:`~modeshift.signals.Mode`):
     clutch-start studies: Hu et al., Adv. Mech. Eng. 2017; Xu et al., Energies 2018).  The motor stays
     within its rating in every mode (:func:`_motor_within_rating`): while cranking the driver's torque keeps
     priority and the clutch's capacity is cut to the motor's headroom (the start pauses, the clutch open,
-    while the headroom is below ``cycle.crank_min_Nm``).  It is aborted
+    while the headroom is below ``cycle.crank_min_Nm``; a clutch start is not ordered while it is).  It is
+    aborted
     (clutch opened, engine off, ``PH_EV``) if it has not completed within ``supervisor.transition_timeout_s``,
-    if the motor falls below the engine's idle speed, or if the clutch reaches
-    ``supervisor.clutch_temp_max_C``.
+    if the motor falls below the engine's idle speed, or if the clutch's next sample of friction heat at
+    the present slip and capacity would bring it to ``supervisor.clutch_temp_max_C``.
 ``PH_HYBRID`` (mode 4)
     clutch clamped; the engine moves towards ``ems.engine_share * (T_req + T_hold) + T_chg`` (the
     charge-sustaining load-point shift below; 0 when the driver brakes: overrun fuel cut), limited by
@@ -380,11 +381,13 @@ def cycle_step(cp, cs, law_kind, est_kind, lim_kind, sp, ss, lp, ls, li, j, t, y
             cstart = cp[CP_CSTART] != 0.0
             heat = cp[CP_JE] * ym * ym if cstart else cp[CP_JE] * cp[CP_EPS] * ym
             kind = KIND_CLUTCH_START if cstart else KIND_EV_TO_HYBRID
+            # a clutch start waits while the motor has no room above the demand to crank (no event)
+            room = not cstart or _drive_limit(cp, ym, soc) - Treq >= cp[CP_CRANK_MIN]
             if T_clutch + heat / cp[CP_HEATCAP] > cp[CP_TEMP_MAX]:
                 if cs[CS_REFUSING] == 0.0:
                     _event(cs, EV_REFUSED, kind, WHY_TEMPERATURE)
                 cs[CS_REFUSING] = 1.0
-            else:
+            elif room:
                 cs[CS_REFUSING] = 0.0
                 cs[CS_T_START] = t
                 cs[CS_KIND] = kind
@@ -407,7 +410,8 @@ def cycle_step(cp, cs, law_kind, est_kind, lim_kind, sp, ss, lp, ls, li, j, t, y
         _motor_within_rating(cp, ss, est_kind == C.EST_KALMAN, ym, soc, Treq, cmd)
         mode = int(cmd[C.C_MODE])
         tl = ss[C.SS_TLOCK]
-        hot = T_clutch >= cp[CP_TEMP_MAX]
+        # the limit is kept: aborted before a sample whose friction heat would reach it
+        hot = T_clutch + abs(cmd[C.C_TC]) * abs(ym - ye) * Ts / cp[CP_HEATCAP] >= cp[CP_TEMP_MAX]
         late = t - cs[CS_T_START] > cp[CP_TIMEOUT]
         slow = ym < cp[CP_W_IDLE]
         if mode == _LOCKED and math.isfinite(tl) and t - tl >= cp[CP_HANDOVER]:

@@ -195,6 +195,16 @@ def incomplete_reasons(res: dict[str, float], trace_distance_m: float, soc0: flo
         The clutch temperature limit.
     """
     out = []
+    low, high = min(soc0, soc_min) - SOC_WINDOW_TOL, max(soc0, soc_max) + SOC_WINDOW_TOL
+    if res["soc_min"] <= 0.0 or res["soc_min"] < low:
+        out.append(f"battery_depleted: state of charge down to {res['soc_min']:.3g}; allowed: >= {max(low, 0.0):.3g} "
+                   f"(cycle.soc_min - {SOC_WINDOW_TOL:g})")
+    if res["soc_max"] > high:
+        out.append(f"battery_overcharged: state of charge up to {res['soc_max']:.3g}; allowed: <= {high:.3g} "
+                   f"(cycle.soc_max + {SOC_WINDOW_TOL:g})")
+    if res["clutch_temp_peak_C"] > temp_max_C + CLUTCH_TEMP_TOL_K:
+        out.append(f"clutch_overheated: {res['clutch_temp_peak_C']:.4g} °C; allowed: <= {temp_max_C:g} °C "
+                   "(supervisor.clutch_temp_max_C)")
     why = []
     rms, emax = res["trace_error_rms_m_s"], res["trace_error_max_m_s"]
     if rms > TRACE_RMS_TOL_M_S:
@@ -207,16 +217,6 @@ def incomplete_reasons(res: dict[str, float], trace_distance_m: float, soc0: flo
                    f"{DISTANCE_TOL:.0%})")
     if why:
         out.append("trace_not_followed: " + ", ".join(why))
-    low, high = min(soc0, soc_min) - SOC_WINDOW_TOL, max(soc0, soc_max) + SOC_WINDOW_TOL
-    if res["soc_min"] <= 0.0 or res["soc_min"] < low:
-        out.append(f"battery_depleted: state of charge down to {res['soc_min']:.3g}; allowed: >= {max(low, 0.0):.3g} "
-                   f"(cycle.soc_min - {SOC_WINDOW_TOL:g})")
-    if res["soc_max"] > high:
-        out.append(f"battery_overcharged: state of charge up to {res['soc_max']:.3g}; allowed: <= {high:.3g} "
-                   f"(cycle.soc_max + {SOC_WINDOW_TOL:g})")
-    if res["clutch_temp_peak_C"] > temp_max_C + CLUTCH_TEMP_TOL_K:
-        out.append(f"clutch_overheated: {res['clutch_temp_peak_C']:.4g} °C; allowed: <= {temp_max_C:g} °C "
-                   "(supervisor.clutch_temp_max_C)")
     return out
 
 

@@ -14,9 +14,9 @@ speed column with its unit in the name (``v_m_s``, ``v_kmh`` or ``v_mph``), each
 compared without case), then one row per point.  Other columns are allowed and not used: the trace lists
 them (:attr:`Trace.ignored_columns`; the command line says which columns it uses).  It is read line by
 line into arrays (at most :data:`MAX_FILE_BYTES`, :data:`MAX_TRACE_ROWS` rows of at most
-:data:`MAX_LINE_BYTES`: the parsing holds 20 bytes a row, not the file) and checked, each problem one line
-naming the file and the row: numbers finite, time strictly increasing, speeds not negative, at least two
-rows, at most :data:`MAX_CYCLE_S` long, and plausible for a road vehicle (:func:`check_plausible`: speed
+:data:`MAX_LINE_BYTES`: the parsing holds some 60 bytes a row at its peak, not the file) and checked,
+each problem one line naming the file and the row: numbers finite, time strictly increasing, speeds not
+negative, at least two rows, at most :data:`MAX_CYCLE_S` long, and plausible for a road vehicle (:func:`check_plausible`: speed
 at most :data:`MAX_SPEED_KMH`, |acceleration| between points at most :data:`MAX_ACCEL_M_S2`).  Between
 points the speed is interpolated linearly.
 """
@@ -53,7 +53,7 @@ MAX_FILE_BYTES = 32 << 20
 """Largest cycle file, bytes (32 MiB: a 10-hour trace at 25 Hz with a few columns)."""
 
 MAX_TRACE_ROWS = 1_000_000
-"""Most data rows of a cycle file (the parsed trace holds 20 bytes a row: 20 MB at most)."""
+"""Most data rows of a cycle file (parsing peaks at about 60 bytes a row, 60 MB, whatever the lines' length)."""
 
 MAX_LINE_BYTES = 4096
 """Longest line of a cycle file, bytes (read one line at a time, never more than this)."""
@@ -133,7 +133,7 @@ class _Parsed:
     def __init__(self) -> None:
         self.t = array("d")
         self.v = array("d")
-        self.line = array("l")
+        self.line = array("i")
         self.unit = ""
         self.ignored: tuple[str, ...] = ()
 
@@ -245,8 +245,9 @@ def check_plausible(t_s: np.ndarray, v_m_s: np.ndarray, where: str, unit: str = 
                          f"{MAX_SPEED_KMH:g} km/h ({vmax / factor:.4g} in {unit}), a road vehicle's speed (is the "
                          "column's unit the numbers' unit?)")
     if t.size >= 2:
-        a = np.diff(v) / np.diff(t)
-        hard = np.flatnonzero(np.abs(a) > MAX_ACCEL_M_S2 * (1 + 1e-12))
+        a = np.diff(v)
+        a /= np.diff(t)
+        hard = np.flatnonzero((a > MAX_ACCEL_M_S2 * (1 + 1e-12)) | (a < -MAX_ACCEL_M_S2 * (1 + 1e-12)))
         if hard.size:
             q = int(hard[0]) + 1
             raise CycleError(f"{where}: {at(q)}: {unit} from {v[q - 1] / factor:g} to {v[q] / factor:g} in "
@@ -273,11 +274,11 @@ def parse_trace_csv(text: str, where: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _finish(parsed: _Parsed, where: str) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
-    t = np.frombuffer(parsed.t, dtype=float).copy()
-    v = np.frombuffer(parsed.v, dtype=float).copy()
+    t = np.frombuffer(parsed.t, dtype=float)
     if t[-1] - t[0] > MAX_CYCLE_S:
         raise CycleError(f"{where}: {t[-1] - t[0]:g} s long; allowed: at most {MAX_CYCLE_S:g} s")
-    v *= SPEED_UNITS[parsed.unit]
+    v = np.frombuffer(parsed.v, dtype=float) * SPEED_UNITS[parsed.unit]
+    parsed.v = array("d")
     check_plausible(t, v, where, parsed.unit, parsed.line)
     return t - t[0], v, parsed.ignored
 
