@@ -16,9 +16,9 @@ them (:attr:`Trace.ignored_columns`; the command line says which columns it uses
 line into arrays (at most :data:`MAX_FILE_BYTES`, :data:`MAX_TRACE_ROWS` rows of at most
 :data:`MAX_LINE_BYTES`: the parsing holds some 60 bytes a row at its peak, not the file) and checked,
 each problem one line naming the file and the row: numbers finite, time strictly increasing, speeds not
-negative, at least two rows, at most :data:`MAX_CYCLE_S` long, and plausible for a road vehicle (:func:`check_plausible`: speed
-at most :data:`MAX_SPEED_KMH`, |acceleration| between points at most :data:`MAX_ACCEL_M_S2`).  Between
-points the speed is interpolated linearly.
+negative, at least two rows, at most :data:`MAX_CYCLE_S` long, and plausible for a road vehicle
+(:func:`check_plausible`: speed at most :data:`MAX_SPEED_KMH`, |acceleration| between points at most
+:data:`MAX_ACCEL_M_S2`).  Between points the speed is interpolated linearly.
 """
 
 from __future__ import annotations
