@@ -219,10 +219,11 @@ def test_a_car_that_cannot_follow_is_not_ok_and_exits_3():
     r = _cli("--cycle", "udds", "--set", "road.grade_deg=7", "--format", "json")
     assert r.exit_code == 3, r.output
     doc = json.loads(r.stdout)
-    assert doc["status"].startswith("trace_not_followed"), doc["status"]
+    assert "trace_not_followed: " in doc["status"] and doc["status"] != "ok", doc["status"]
+    assert doc["distance_km"] < 0.5 * load_trace("udds").distance_m / 1000
     assert "exit code 3" in r.stderr and "--allow-incomplete" in r.stderr
     r = _cli("--cycle", "udds", "--set", "road.grade_deg=7", "--format", "json", "--allow-incomplete")
-    assert r.exit_code == 0 and json.loads(r.stdout)["status"].startswith("trace_not_followed")
+    assert r.exit_code == 0 and "trace_not_followed: " in json.loads(r.stdout)["status"]
 
 
 def test_an_emptied_battery_is_not_ok(car):
