@@ -124,7 +124,9 @@ class CycleBatchResult:
         return self.res.shape[0]
 
     def status(self, j: int) -> str:
-        """Run status of scenario ``j``.
+        """Run status of scenario ``j``: ``ok``, a failure (``failed: ...``, ``event_budget``, ``stalled``), or
+        the reasons a run that went to its end did not do its job
+        (:data:`~modeshift.cycle.checks.INCOMPLETE_STATUSES`, each with what was allowed, joined by ``; ``).
 
         Parameters
         ----------
@@ -353,6 +355,20 @@ def run_cycle_batch(batch: ScenarioBatch, trace: Trace, controller: str = "paper
     Returns
     -------
     CycleBatchResult
+
+    Raises
+    ------
+    InputError
+        Before anything is allocated (one line naming the field): a trace that is not one
+        (:func:`~modeshift.cycle.checks.check_trace`), more than
+        :data:`~modeshift.cycle.checks.MAX_CYCLE_SAMPLES` samples or arrays beyond half of the memory
+        (:func:`~modeshift.cycle.checks.check_size`), a grade the motor cannot start the car on
+        (:func:`~modeshift.cycle.checks.check_grade`), an unsupported driveline or solver.
+
+    Notes
+    -----
+    Every transition is counted; the rows start with room for :data:`~modeshift.cycle.loop.MAX_TR` per
+    scenario, and a batch whose busiest run had more runs again (deterministically) with room for all.
     """
     from ..control import make_strategy
 
