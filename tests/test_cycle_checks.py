@@ -197,19 +197,17 @@ def test_the_memory_of_a_run_is_checked_before_allocating(car, monkeypatch):
 
 
 def test_more_than_a_thousand_transitions_are_all_counted(car):
-    """600 periods of 30 s between 35 and 60 km/h: one clutch start and one hand-back each, 1200 rows."""
-    period = [(0, 35), (6, 35), (12, 60), (20, 60), (26, 35)]
+    """600 periods of 40 s between 30 and 65 km/h: one clutch start and one hand-back each, 1200 rows (beyond
+    the 1000 rows a run starts with: it runs again with room for all)."""
+    period = [(0, 30), (8, 30), (18, 65), (28, 65), (36, 30)]
     n = 600
-    t = np.array([30.0 * k + a for k in range(n) for a, _ in period] + [30.0 * n])
-    v = np.array([b for _ in range(n) for _, b in period] + [35]) / 3.6
+    t = np.array([40.0 * k + a for k in range(n) for a, _ in period] + [40.0 * n])
+    v = np.array([b for _ in range(n) for _, b in period] + [30]) / 3.6
     r = run_cycle(car, Trace("saw", t, v, "python"), record=False)
-    trs = r.transitions
-    n_tr = int(r.raw["n_transitions"])
-    assert n_tr > 1000 and len(trs) == n_tr
+    assert r.status == "ok", r.status
+    assert int(r.raw["n_transitions"]) == 2 * n and len(r.transitions) == 2 * n
     s = r.summary
-    assert s["n_clutch_start"] + s["n_hybrid_to_ev"] + s["n_aborted"] + s["n_refused"] + \
-        int((trs.outcome == "running").sum()) == n_tr
-    assert s["n_clutch_start"] >= 0.9 * n and s["n_hybrid_to_ev"] >= 0.9 * n
+    assert s["n_clutch_start"] == n and s["n_hybrid_to_ev"] == n and s["n_aborted"] == s["n_refused"] == 0
 
 
 # ---- statuses of a run that did not do its job -----------------------------------------------------------------
