@@ -231,14 +231,25 @@ def test_an_emptied_battery_is_not_ok(car):
     assert "allowed: >=" in r.status
 
 
+def test_a_trace_that_overspeeds_the_locked_engine_is_not_ok(tmp_path):
+    """160 km/h is a plausible road speed, but with the single gear (i = 5) the locked engine turns at
+    6900 r/min, above the 6500 r/min where its full-load curve ends."""
+    p = _csv(tmp_path, "fast.csv", "t_s,v_kmh\n0,0\n5,0\n25,100\n85,160\n115,160\n")
+    r = _cli("--cycle", str(p), "--format", "json")
+    assert r.exit_code == 3, r.output
+    status = json.loads(r.stdout)["status"]
+    assert "engine_overspeed: " in status and "allowed: <= 6500 r/min" in status, status
+
+
 def test_incomplete_reasons_name_each_rule():
     base = {"trace_error_rms_m_s": 0.01, "trace_error_max_m_s": 0.1, "distance_m": 1000.0, "soc_min": 0.5,
-            "soc_max": 0.6, "clutch_temp_peak_C": 70.0}
+            "soc_max": 0.6, "clutch_temp_peak_C": 70.0, "omega_e_max_rad_s": 600.0}
     assert checks.incomplete_reasons(base, 1000.0, 0.6, 0.4, 0.8, 250.0) == []
     for change, word in (({"distance_m": 0.0}, "trace_not_followed"), ({"trace_error_rms_m_s": 18.0},
                                                                         "trace_not_followed"),
                          ({"soc_min": -5.8e-6}, "battery_depleted"), ({"soc_max": 0.9}, "battery_overcharged"),
-                         ({"clutch_temp_peak_C": 260.0}, "clutch_overheated")):
+                         ({"clutch_temp_peak_C": 260.0}, "clutch_overheated"),
+                         ({"omega_e_max_rad_s": 700.0}, "engine_overspeed")):
         why = checks.incomplete_reasons({**base, **change}, 1000.0, 0.6, 0.4, 0.8, 250.0)
         assert len(why) == 1 and why[0].startswith(word + ": ") and "allowed" in why[0], why
 

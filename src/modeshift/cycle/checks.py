@@ -22,7 +22,10 @@ After the run (:func:`incomplete_reasons`): the run status names what went plain
 ``battery_overcharged``
     above its window (``cycle.soc_max``, or the start if higher) by more than :data:`SOC_WINDOW_TOL`;
 ``clutch_overheated``
-    the clutch plates above ``supervisor.clutch_temp_max_C`` by more than :data:`CLUTCH_TEMP_TOL_K`.
+    the clutch plates above ``supervisor.clutch_temp_max_C`` by more than :data:`CLUTCH_TEMP_TOL_K`;
+``engine_overspeed``
+    the running engine above :data:`ENGINE_RPM_MAX` (the locked engine turns at the motor speed: with the
+    single gear a fast trace drives it past its highest speed).
 
 Fuel corrected for the battery's net energy (:func:`soc_corrected_fuel_kg`): the equivalent fuel of the
 change of the stored energy through the efficiency chain engine -> motor -> battery.
@@ -40,7 +43,7 @@ from ..errors import InputError
 from .traces import MAX_CYCLE_S, CycleError, Trace, check_plausible
 
 __all__ = ["MAX_CYCLE_SAMPLES", "TRACE_RMS_TOL_M_S", "TRACE_MAX_TOL_M_S", "DISTANCE_TOL", "SOC_WINDOW_TOL",
-           "CLUTCH_TEMP_TOL_K", "INCOMPLETE_STATUSES", "check_trace", "check_size", "check_grade",
+           "CLUTCH_TEMP_TOL_K", "ENGINE_RPM_MAX", "INCOMPLETE_STATUSES", "check_trace", "check_size", "check_grade",
            "incomplete_reasons", "soc_corrected_fuel_kg", "FUEL_CORRECTION_METHOD", "physical_memory_bytes"]
 
 MAX_CYCLE_SAMPLES = 3_600_000
@@ -55,7 +58,10 @@ SOC_WINDOW_TOL = 0.05
 """How far the state of charge may leave its window before the run is ``battery_depleted`` or ``_overcharged``."""
 CLUTCH_TEMP_TOL_K = 1.0
 """How far the clutch may exceed its temperature limit before the run is ``clutch_overheated``, K."""
-INCOMPLETE_STATUSES = ("trace_not_followed", "battery_depleted", "battery_overcharged", "clutch_overheated")
+ENGINE_RPM_MAX = float(physics.FULL_LOAD_RPM[-1])
+"""Highest engine speed, r/min: the end of its full-load curve (:data:`~modeshift.physics.FULL_LOAD_RPM`)."""
+INCOMPLETE_STATUSES = ("trace_not_followed", "battery_depleted", "battery_overcharged", "clutch_overheated",
+                       "engine_overspeed")
 """Statuses of a run that ran to its end but plainly did not do its job (exit code 3)."""
 
 FUEL_CORRECTION_METHOD = (
@@ -205,6 +211,10 @@ def incomplete_reasons(res: dict[str, float], trace_distance_m: float, soc0: flo
     if res["clutch_temp_peak_C"] > temp_max_C + CLUTCH_TEMP_TOL_K:
         out.append(f"clutch_overheated: {res['clutch_temp_peak_C']:.4g} °C; allowed: <= {temp_max_C:g} °C "
                    "(supervisor.clutch_temp_max_C)")
+    rpm = res.get("omega_e_max_rad_s", 0.0) * physics.RPM_PER_RAD_S
+    if rpm > ENGINE_RPM_MAX:
+        out.append(f"engine_overspeed: the running engine at {rpm:.0f} r/min; allowed: <= {ENGINE_RPM_MAX:.0f} "
+                   "r/min (the end of its full-load curve)")
     why = []
     rms, emax = res["trace_error_rms_m_s"], res["trace_error_max_m_s"]
     if rms > TRACE_RMS_TOL_M_S:

@@ -69,11 +69,11 @@ RES_NAMES = (
     "max_abs_jerk_m_s3", "status_code", "fail_time_s",
     # exact energies of the plant (with energies=True) for the energy balance
     "E_motor_J", "E_engine_J", "E_viscous_J", "E_road_J", "E_brake_J", "E_isg_J", "E_standstill_J", "KE0_J",
-    "KE1_J", "n_transitions", "stalled", "soc_max",
+    "KE1_J", "n_transitions", "stalled", "soc_max", "omega_e_max_rad_s",
 )
 (R_DIST, R_ERMS, R_EMAX, R_WSL, R_TPEAK, R_TEND, R_QCONV, R_WEAR, R_EMD, R_EMR, R_EENG, R_BOUT, R_BIN, R_SOCEND,
  R_SOCMIN, R_FUEL, R_BRAKE, R_THYB, R_JMAX, R_STATUS, R_FAILT, R_XEM, R_XEE, R_XEV, R_XER, R_XEB, R_XEISG,
- R_XESTILL, R_KE0, R_KE1, R_NTR, R_STALL, R_SOCMAX) = range(len(RES_NAMES))
+ R_XESTILL, R_KE0, R_KE1, R_NTR, R_STALL, R_SOCMAX, R_WEMAX) = range(len(RES_NAMES))
 N_RES = len(RES_NAMES)
 ST_OK, ST_BUDGET, ST_BAD_COMMAND, ST_BAD_STATE = 0, 1, 2, 3
 
@@ -191,6 +191,8 @@ def _cycle_one(j, law_kind, est_kind, lim_kind, SP, SS, LP, LS, LI, PP, PS, CP, 
         soc -= Pb * Ts / xp[XP_ECAP]
         res[R_SOCMIN] = min(res[R_SOCMIN], soc)
         res[R_SOCMAX] = max(res[R_SOCMAX], soc)
+        if s[L.S_ENG] != 0.0:
+            res[R_WEMAX] = max(res[R_WEMAX], abs(we1))
         fuel = 0.0
         if s[L.S_ENG] != 0.0 and out[L.O_TE] > 0.0:
             res[R_EENG] += Pe * Ts
