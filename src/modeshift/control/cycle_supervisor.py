@@ -56,20 +56,12 @@ Charge sustaining: in hybrid drive the engine's load point is shifted by ``T_chg
 soc_target)`` above it, saturated at +-1 (:func:`_charge_torque`): the engine charges the battery through
 the motor below ``cycle.soc_target`` and leaves more of the demand to the motor above it.
 
-Clutch temperature.  Before an electric -> hybrid transition the supervisor predicts its friction heat,
-``W = J'_e w_m^2`` with the clutch start (what accelerating the engine inertia from rest through a slipping
-clutch dissipates, doubled for the drag) or ``J'_e eps w_m`` with the ISG start (``eps`` the mode-3 trigger),
-and refuses the transition if ``T_clutch + W / C`` would exceed ``supervisor.clutch_temp_max_C``
-(event :data:`EV_REFUSED`, reason temperature); an engagement that reaches the limit is aborted.  The
-clutch temperature is the plant's lumped model (:mod:`modeshift.plant.thermal`), taken as the control unit's
-own estimate.
-
-An empty battery (state of charge 0) gives no traction: the motor's driving limit is then 0.
-
-Braking.  Recuperation is limited to ``T_regen = min(cycle.regen_max_Nm, T_lim(w_m))``, zero below
-``cycle.regen_min_kmh`` and at or above ``cycle.soc_max``; the friction brakes take the rest of a negative
-demand, ``T_brake = T_m - T_req >= 0`` on the motor shaft.  While an engagement runs (``PH_ENGAGE``) the
-strategy's motor command carries the demand alone (no friction braking).
+Clutch temperature: before an electric -> hybrid transition its friction heat is predicted (``J'_e w_m^2``
+with the clutch start, ``J'_e eps w_m`` with the ISG) and the transition refused (:data:`EV_REFUSED`) if
+``T_clutch + W / C`` would exceed ``supervisor.clutch_temp_max_C``.  An empty battery gives no traction.
+Braking: recuperation up to ``min(cycle.regen_max_Nm, T_lim(w_m))`` (none below ``cycle.regen_min_kmh``
+or at ``cycle.soc_max``), the friction brakes take the rest; during an engagement the strategy's motor
+command carries the demand alone.  ``docs/cycles.md`` has the details.
 """
 
 from __future__ import annotations
@@ -106,6 +98,10 @@ WHY_NAMES = {0: "", WHY_TIMEOUT: "timeout", WHY_LOW_SPEED: "motor below engine i
 _EV, _SPEEDUP, _SLIP, _LOCKED = int(Mode.EV), int(Mode.SPEEDUP), int(Mode.SLIP), int(Mode.LOCKED)
 _HANDBACK, _RELEASE = int(Mode.HANDBACK), int(Mode.RELEASE)
 _CRANK = int(Mode.CRANK)
+
+CRANK_WAIT_S = 4.0
+"""Longest time a wanted clutch start waits for the motor's headroom; then it cranks with the least capacity
+``cycle.crank_min_Nm`` and the traction gives way while the driver asks the motor's whole torque."""
 
 SOC_ON_FRACTION = 0.75
 """Where the charge threshold lies between ``cycle.soc_min`` (0) and ``cycle.soc_target`` (1): below it the
@@ -166,7 +162,8 @@ CS_LO = 12  # the torque the driveline can give now: lower and upper bound for t
 CS_HI = 13
 CS_HAVE_WE = 14
 CS_COMP = 15  # the motor's compensation of the locked engine's own drag and inertia, N m
-N_CS = 16
+CS_WAIT = 16  # since when a wanted clutch start waits for the motor's headroom, s (NaN: not waiting)
+N_CS = 17
 
 
 def pack_cycle(batch: ScenarioBatch) -> np.ndarray:
@@ -232,6 +229,7 @@ def cycle_reset(cp, cs) -> None:
     cs[CS_T_MODE] = 0.0
     cs[CS_LO] = -1e9
     cs[CS_HI] = cp[CP_TM_MAX]
+    cs[CS_WAIT] = np.nan
 
 
 @nb.njit(cache=True, inline="always")
@@ -331,8 +329,10 @@ def _motor_within_rating(cp, ss, est_on: bool, ym: float, soc: float, Treq: floa
     ``T_lim - T_req`` (the motor gives ``T_req`` plus the capacity, within its limit); where the headroom is
     below ``cycle.crank_min_Nm`` (a capacity that would barely turn the engine, heating the clutch for
     nothing) the cranking pauses with the clutch open, and goes on when the demand leaves room: the start is
-    extended, and aborted at ``supervisor.transition_timeout_s``.  Other modes: the strategy's motor torque
-    clipped to ``[-T_lim, T_lim]`` (the driving side 0 with an empty battery).
+    extended, and aborted at ``supervisor.transition_timeout_s``.  While the driver asks the motor's whole
+    torque (the electric drive cannot give what is wanted) the engine is needed: it is cranked with
+    ``cycle.crank_min_Nm`` and the motor at its limit, the traction giving way by that much.  Other modes:
+    the strategy's motor torque clipped to ``[-T_lim, T_lim]`` (the driving side 0 with an empty battery).
     """
     lim = _drive_limit(cp, ym, soc)
     low = -_motor_limit(cp, ym)
@@ -340,7 +340,12 @@ def _motor_within_rating(cp, ss, est_on: bool, ym: float, soc: float, Treq: floa
     T_c = cmd[C.C_TC]
     if int(cmd[C.C_MODE]) == _CRANK:
         head = lim - Treq
-        cap = min(head, cp[CP_CRANK_CAP]) if head >= cp[CP_CRANK_MIN] else 0.0
+        if head >= cp[CP_CRANK_MIN]:
+            cap = min(head, cp[CP_CRANK_CAP])
+        elif Treq >= lim - 1e-6 * max(lim, 1.0):
+            cap = cp[CP_CRANK_MIN]  # the driver asks the motor's whole torque: the engine is needed, traction gives way
+        else:
+            cap = 0.0
         T_c = -cap
         T_m = Treq + cap
     T_m = min(max(T_m, low), lim)
@@ -381,13 +386,19 @@ def cycle_step(cp, cs, law_kind, est_kind, lim_kind, sp, ss, lp, ls, li, j, t, y
             cstart = cp[CP_CSTART] != 0.0
             heat = cp[CP_JE] * ym * ym if cstart else cp[CP_JE] * cp[CP_EPS] * ym
             kind = KIND_CLUTCH_START if cstart else KIND_EV_TO_HYBRID
-            # a clutch start waits while the motor has no room above the demand to crank (no event)
+            # a clutch start waits while the motor has no room above the demand to crank (no event), at most
+            # CRANK_WAIT_S
             room = not cstart or _drive_limit(cp, ym, soc) - Treq >= cp[CP_CRANK_MIN]
+            if not room:
+                if math.isnan(cs[CS_WAIT]):
+                    cs[CS_WAIT] = t
+                room = t - cs[CS_WAIT] >= CRANK_WAIT_S
             if T_clutch + heat / cp[CP_HEATCAP] > cp[CP_TEMP_MAX]:
                 if cs[CS_REFUSING] == 0.0:
                     _event(cs, EV_REFUSED, kind, WHY_TEMPERATURE)
                 cs[CS_REFUSING] = 1.0
             elif room:
+                cs[CS_WAIT] = np.nan
                 cs[CS_REFUSING] = 0.0
                 cs[CS_T_START] = t
                 cs[CS_KIND] = kind
@@ -396,6 +407,7 @@ def cycle_step(cp, cs, law_kind, est_kind, lim_kind, sp, ss, lp, ls, li, j, t, y
                 strategy_reset(law_kind, est_kind, sp, ss, lp, ls)
         else:
             cs[CS_REFUSING] = 0.0
+            cs[CS_WAIT] = np.nan
     elif ph == PH_HYBRID:
         forced = v < cp[CP_V_MIN] or ym < 1.05 * cp[CP_W_IDLE]
         want = v < cp[CP_V_OFF] and Treq < cp[CP_T_OFF] and soc >= cp[CP_SOC_ON]
