@@ -96,12 +96,10 @@ WHY_NAMES = {0: "", WHY_TIMEOUT: "timeout", WHY_LOW_SPEED: "motor below engine i
 """Reasons of an aborted or refused transition by number."""
 
 _EV, _SPEEDUP, _SLIP, _LOCKED = int(Mode.EV), int(Mode.SPEEDUP), int(Mode.SLIP), int(Mode.LOCKED)
-_HANDBACK, _RELEASE = int(Mode.HANDBACK), int(Mode.RELEASE)
-_CRANK = int(Mode.CRANK)
+_HANDBACK, _RELEASE, _CRANK = int(Mode.HANDBACK), int(Mode.RELEASE), int(Mode.CRANK)
 
 CRANK_WAIT_S = 4.0
-"""Longest time a wanted clutch start waits for the motor's headroom; then it cranks with the least capacity
-``cycle.crank_min_Nm`` and the traction gives way while the driver asks the motor's whole torque."""
+"""Longest time a wanted clutch start waits for the motor's headroom, s."""
 
 SOC_ON_FRACTION = 0.75
 """Where the charge threshold lies between ``cycle.soc_min`` (0) and ``cycle.soc_target`` (1): below it the
@@ -310,9 +308,7 @@ def _no_lockup(cmd) -> None:
 
 @nb.njit(cache=True, _nrt=False)
 def _charge_torque(cp, soc: float) -> float:
-    """The charge-sustaining load-point shift: ``cycle.charge_Nm`` times the distance of the state of charge from
-    ``cycle.soc_target``, as a fraction of the half-window towards ``soc_min`` (charging, positive) or
-    ``soc_max`` (discharging, negative), saturated at 1."""
+    """The charge-sustaining load-point shift (module docstring), N m."""
     tgt = cp[CP_SOC_TARGET]
     if soc < tgt:
         x = min((tgt - soc) / max(tgt - cp[CP_SOC_MIN], 1e-9), 1.0)
