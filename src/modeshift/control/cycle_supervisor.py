@@ -60,8 +60,7 @@ Clutch temperature: before an electric -> hybrid transition its friction heat is
 with the clutch start, ``J'_e eps w_m`` with the ISG) and the transition refused (:data:`EV_REFUSED`) if
 ``T_clutch + W / C`` would exceed ``supervisor.clutch_temp_max_C``.  An empty battery gives no traction.
 Braking: recuperation up to ``min(cycle.regen_max_Nm, T_lim(w_m))`` (none below ``cycle.regen_min_kmh``
-or at ``cycle.soc_max``), the friction brakes take the rest; during an engagement the strategy's motor
-command carries the demand alone.  ``docs/cycles.md`` has the details.
+or at ``cycle.soc_max``), the friction brakes the rest; an engagement's motor command carries it alone.
 """
 
 from __future__ import annotations
