@@ -279,19 +279,26 @@ def test_the_motor_never_exceeds_its_rating(car, cycle):
 
 
 def test_cranking_pauses_when_the_motor_has_no_headroom(car):
-    """With a 100 N m motor the UDDS's pulls leave less than cycle.crank_min_Nm above the demand: the clutch
-    opens (capacity 0) in those cranking samples, and the motor still gives the demand."""
-    sc = car.replace({"actuators.motor_T_max_Nm": 130.0, "cycle.hybrid_on_Nm": 60.0, "cycle.hybrid_off_Nm": 30.0})
+    """With a 130 N m motor the UDDS's pulls leave less than cycle.crank_min_Nm above the demand: the clutch
+    opens (capacity 0) in those cranking samples and the motor still gives the demand; where the driver asks
+    the motor's whole torque the engine is cranked with cycle.crank_min_Nm and the traction gives way."""
+    T_max = 130.0
+    sc = car.replace({"actuators.motor_T_max_Nm": T_max, "cycle.hybrid_on_Nm": 60.0, "cycle.hybrid_off_Nm": 30.0})
     r = run_cycle(sc, "udds", record=True)
     tj = r.trajectory
     crank = tj["mode"].to_numpy() == int(Mode.CRANK)
     T_c, T_m, T_req = (tj[k].to_numpy()[crank] for k in ("T_c_Nm", "T_m_Nm", "T_req_Nm"))
-    head = 130.0 - T_req
-    paused = head < sc.cycle.crank_min_Nm
-    assert paused.any() and (~paused).any()
+    head = T_max - T_req
+    low = sc.cycle.crank_min_Nm
+    full = head <= 1e-6 * T_max  # the driver asks the motor's whole torque
+    paused = (head < low) & ~full
+    room = head >= low
+    assert paused.any() and room.any()
     assert np.all(T_c[paused] == 0.0)
-    np.testing.assert_allclose(-T_c[~paused], np.minimum(head[~paused], sc.supervisor.crank_capacity_Nm), atol=1e-9)
-    assert np.all(T_m <= 130.0 + 1e-9)
+    np.testing.assert_allclose(-T_c[room], np.minimum(head[room], sc.supervisor.crank_capacity_Nm), atol=1e-9)
+    np.testing.assert_allclose(T_m[~full] + T_c[~full], T_req[~full], atol=1e-9)  # traction kept
+    np.testing.assert_allclose(-T_c[full], low, atol=1e-9)
+    assert np.all(T_m <= T_max + 1e-9)
 
 
 # ---- charge sustaining, and the corrected fuel --------------------------------------------------------------------
