@@ -6,6 +6,10 @@ the start, air drag), every column of ``modeshift.simulate``'s trajectory, its m
 drive cycle (``cycle-car`` on the synthetic cycle, with the plant's energies and the clutch heat); and an open-
 loop ``Plant.reset`` / ``Plant.step`` run of each scenario.  Each float64 column is stored as the base64 of its
 zlib-compressed little-endian bytes, so that ``tests/test_plant_golden.py`` compares bit for bit.
+
+The transitions and open-loop runs were recorded from the numba plant that the C plant replaced.  The drive
+cycle depends on the cycle's energy manager and driver as well as on the plant; when their rules change,
+``python record_plant.py OUT.json --only-cycle`` records the cycle entry again and keeps the rest.
 """
 
 from __future__ import annotations
@@ -89,7 +93,22 @@ def open_loop(scenario: str, overrides: dict) -> dict:
     return {f: encode(np.array(v)) for f, v in cols.items()}
 
 
-def main(out: Path) -> None:
+def cycle_entry() -> dict:
+    """The drive cycle's golden entry (the plant inside the cycle loop, with the energy manager of this release)."""
+    r = run_cycle(modeshift.load_scenario("cycle-car"), "synthetic", "paper-mpc", record=True, energies=True)
+    return {
+        "status": r.status, "trajectory": frame(r.trajectory),
+        "summary": {k: encode(np.atleast_1d(float(v))) for k, v in r.summary.items()
+                    if isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)},
+    }
+
+
+def main(out: Path, only_cycle: bool = False) -> None:
+    if only_cycle:  # the energy manager's rules changed the cycle: keep the transitions, record the cycle again
+        data = json.loads(out.read_text())
+        data["cycles"]["cycle-car/synthetic/paper-mpc"] = cycle_entry()
+        out.write_text(json.dumps(data, indent=0, sort_keys=True))
+        return
     data: dict = {"transitions": {}, "open_loop": {}, "cycles": {}}
     for name, (sc, ov) in SCENARIOS.items():
         for st in STRATEGY_SPECS:
@@ -103,14 +122,9 @@ def main(out: Path) -> None:
             print(name, st, data["transitions"][f"{name}/{st}"]["status"], flush=True)
     for name, (sc, ov) in {**SCENARIOS, **VARIANTS}.items():
         data["open_loop"][name] = {"scenario": sc, "overrides": ov, "columns": open_loop(sc, ov)}
-    r = run_cycle(modeshift.load_scenario("cycle-car"), "synthetic", "paper-mpc", record=True, energies=True)
-    data["cycles"]["cycle-car/synthetic/paper-mpc"] = {
-        "status": r.status, "trajectory": frame(r.trajectory),
-        "summary": {k: encode(np.atleast_1d(float(v))) for k, v in r.summary.items()
-                    if isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)},
-    }
+    data["cycles"]["cycle-car/synthetic/paper-mpc"] = cycle_entry()
     out.write_text(json.dumps(data, indent=0, sort_keys=True))
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]))
+    main(Path(sys.argv[1]), only_cycle="--only-cycle" in sys.argv[2:])
