@@ -137,7 +137,7 @@ def test_cycle_page_layout(cycle_page, width, tmp_path):
 
 
 def test_cycle_page_tables_show_labels(cycle_page, cycle_run):
-    from modeshift.cli.cycle import CYCLE_LABELS
+    from modeshift.cycle.labels import CYCLE_LABELS
     from modeshift.report.cycle import TRANSITION_LABELS
 
     html = cycle_page.read_text(encoding="utf-8")

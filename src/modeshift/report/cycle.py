@@ -214,7 +214,7 @@ def write_cycle_report(result: Any, scenario: Scenario, out: Path) -> Path:
     """
     make_dir(out, named_by_user=True)
     figs = cycle_figures(result, float(scenario.supervisor.clutch_temp_max_C), out)
-    from ..cli.cycle import CYCLE_LABELS
+    from ..cycle.labels import CYCLE_LABELS
 
     def label(k: str, labels: dict[str, str]) -> str:
         if k not in labels:
