@@ -3,7 +3,8 @@
 * :mod:`.spec`: the sweep file (TOML), its validation and expansion into rows,
   the limit on the number of rows (:data:`DEFAULT_MAX_ROWS`, ``--max-rows``);
 * :mod:`.runner`: chunks as batched simulations, in-process or on a Dask
-  cluster (address checked, connect and answer timeouts);
+  cluster; :mod:`.rows` one chunk's rows, :mod:`.checks` the checks of the
+  arguments, :mod:`.scheduler` the checked connection (connect and answer timeouts);
 * :mod:`.store`: the output directory's lock (one writer), Parquet chunks
   carrying their own metadata and the manifest, written atomically and
   verified on ``--resume`` and on reading;

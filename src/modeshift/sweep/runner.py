@@ -9,13 +9,8 @@ With ``scheduler="tcp://host:port"`` the chunks are Dask tasks on that cluster;
 the workers only compute and return Arrow tables, and this process writes every
 chunk (so the workers need no shared file system).
 
-Rows of the output (one per transition): ``row``, the varied values (columns
-named by their ``--set`` names), ``seed`` and ``draw`` (Monte Carlo seed and
-draw index; null without Monte Carlo), every metric of
-:data:`~modeshift.metrics.METRIC_KEYS` (NaN where undefined), and ``status``:
-``ok``, ``no_lockup``, ``failed: <reason>`` (numerical failure) or
-``invalid: <field>: got ...; allowed: ...`` (a drawn value outside the field's
-range; the row is kept, its metrics are NaN).
+The rows of a chunk and their columns: :mod:`.rows`; the checks of the arguments:
+:mod:`.checks`; the connection to a scheduler: :mod:`.scheduler` (all re-exported here).
 
 Integrity (see :mod:`.store`): a run takes the output directory's lock before
 it writes anything and holds it to the end, so a second run on the same
@@ -43,8 +38,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
-import socket
 import time
 import warnings
 from collections.abc import Callable
@@ -52,13 +45,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ..errors import InputError
-from ..fileio import check_output_dir, describe_mode
-from ..metrics import METRIC_KEYS
-from ..scenario import Scenario, ScenarioError
+from ..scenario import ScenarioError
 from . import store
+from .checks import (
+    DEFAULT_ANSWER_TIMEOUT_S,
+    DEFAULT_CONNECT_TIMEOUT_S,
+    MAX_TIMEOUT_S,
+    check_chunk,
+    check_out,
+    check_timeout,
+    parse_scheduler_address,
+)
+from .rows import compute_chunk, row_columns
+from .scheduler import connect_scheduler
 from .spec import SweepSpec
 
 __all__ = ["DEFAULT_CHUNK", "DEFAULT_CONNECT_TIMEOUT_S", "DEFAULT_ANSWER_TIMEOUT_S", "MAX_TIMEOUT_S",
@@ -69,15 +69,6 @@ DEFAULT_CHUNK = 5000
 """Transitions per chunk unless ``--chunk`` says otherwise (more for sweeps of more than 50 million rows, so that
 there are at most :data:`~modeshift.sweep.store.MAX_CHUNKS` chunks)."""
 
-DEFAULT_CONNECT_TIMEOUT_S = 10.0
-"""Seconds to wait for a connection to the Dask scheduler (``--connect-timeout``)."""
-
-DEFAULT_ANSWER_TIMEOUT_S = 10.0
-"""Seconds to wait, once connected, for the scheduler's Dask handshake and first answer (``--answer-timeout``)."""
-
-MAX_TIMEOUT_S = 3600.0
-"""Largest timeout accepted."""
-
 
 class SweepWarning(UserWarning):
     """A notice about a sweep directory: a chunk that failed verification, a file the manifest does not list,
@@ -86,120 +77,6 @@ class SweepWarning(UserWarning):
 
 def _warn(line: str) -> None:
     warnings.warn(line, SweepWarning, stacklevel=3)
-
-
-def _simulate_rows(
-    base: Scenario, controller: str, columns: dict[str, np.ndarray]
-) -> tuple[dict[str, np.ndarray], list[str]]:
-    """Metrics and statuses of the rows; an exception is confined to the rows that raise it."""
-    from ..scenario import ScenarioBatch
-    from ..simulate import simulate_metrics
-
-    n = len(next(iter(columns.values())))
-    try:
-        batch, errors = ScenarioBatch.broadcast(base, columns)
-        res = simulate_metrics(batch, controller)
-        metrics = {k: np.asarray(res.metrics[k], dtype=float).copy() for k in METRIC_KEYS}
-        status = [f"invalid: {e}" if e is not None else s for e, s in zip(errors, res.status, strict=True)]
-        bad = np.array([e is not None for e in errors])
-        if bad.any():
-            for m in metrics.values():
-                m[bad] = np.nan
-        return metrics, status
-    except Exception as exc:  # noqa: BLE001 - recorded per row, the sweep goes on
-        if n == 1:
-            if isinstance(exc, InputError):  # values a controller cannot be designed for: an invalid row
-                reason = f"invalid: {exc}"
-            else:
-                reason = f"failed: {type(exc).__name__}: {exc}".replace("\n", " ")
-            return {k: np.full(1, np.nan) for k in METRIC_KEYS}, [reason]
-        h = n // 2
-        m1, s1 = _simulate_rows(base, controller, {k: v[:h] for k, v in columns.items()})
-        m2, s2 = _simulate_rows(base, controller, {k: v[h:] for k, v in columns.items()})
-        return {k: np.concatenate([m1[k], m2[k]]) for k in METRIC_KEYS}, s1 + s2
-
-
-def _cycle_metric_keys() -> tuple[str, ...]:
-    from ..cycle import CYCLE_METRIC_KEYS
-
-    return tuple(k for k in CYCLE_METRIC_KEYS if k != "status")
-
-
-def _simulate_cycle_rows(base: Scenario, controller: str, columns: dict[str, np.ndarray],
-                         cycle: Any) -> tuple[dict[str, np.ndarray], list[str]]:
-    """A cycle sweep's rows: one whole drive cycle per row; an exception is confined to the rows that raise it."""
-    from ..cycle import load_trace, run_cycle_batch
-    from ..scenario import ScenarioBatch
-
-    keys = _cycle_metric_keys()
-    n = len(next(iter(columns.values())))
-    try:
-        batch, errors = ScenarioBatch.broadcast(base, columns)
-        trace = load_trace(cycle) if isinstance(cycle, str) else cycle
-        res = run_cycle_batch(batch, trace, controller, parallel=False)
-        sums = [res.summary(j) for j in range(n)]
-        metrics = {k: np.array([float(s[k]) for s in sums]) for k in keys}
-        status = [f"invalid: {e}" if e is not None else s["status"] for e, s in zip(errors, sums, strict=True)]
-        bad = np.array([e is not None for e in errors])
-        if bad.any():
-            for m in metrics.values():
-                m[bad] = np.nan
-        return metrics, status
-    except Exception as exc:  # noqa: BLE001 - recorded per row, the sweep goes on
-        if n == 1:
-            reason = f"invalid: {exc}" if isinstance(exc, InputError) else \
-                f"failed: {type(exc).__name__}: {exc}".replace("\n", " ")
-            return {k: np.full(1, np.nan) for k in keys}, [reason]
-        h = n // 2
-        m1, s1 = _simulate_cycle_rows(base, controller, {k: v[:h] for k, v in columns.items()}, cycle)
-        m2, s2 = _simulate_cycle_rows(base, controller, {k: v[h:] for k, v in columns.items()}, cycle)
-        return {k: np.concatenate([m1[k], m2[k]]) for k in keys}, s1 + s2
-
-
-def compute_chunk(base: Scenario, controller: str, start: int, columns: dict[str, np.ndarray],
-                  seed: int | None, draw: np.ndarray | None, cycle: Any = None) -> Any:
-    """Simulate one chunk and return its rows as a :class:`pyarrow.Table`.
-
-    Parameters
-    ----------
-    base : Scenario
-        Base scenario (with the sweep's ``[set]`` values).
-    controller : str
-    start : int
-        Index of the chunk's first row.
-    columns : dict of str to ndarray
-        Varied values of the chunk's rows, by ``--set`` name.
-    seed : int or None
-        Monte Carlo seed (recorded in every row).
-    draw : ndarray or None
-        Monte Carlo draw index per row.
-    cycle : str or modeshift.cycle.Trace, optional
-        A drive cycle (a name, a CSV path, or a trace already read): each row is a whole cycle run (columns
-        :data:`~modeshift.cycle.CYCLE_METRIC_KEYS`).
-
-    Returns
-    -------
-    pyarrow.Table
-        The columns listed in the module docstring.
-    """
-    import pyarrow as pa
-
-    n = len(next(iter(columns.values())))
-    if cycle is not None:
-        metrics, status = _simulate_cycle_rows(base, controller, columns, cycle)
-        keys: tuple[str, ...] = _cycle_metric_keys()
-    else:
-        metrics, status = _simulate_rows(base, controller, columns)
-        keys = METRIC_KEYS
-    data: dict[str, Any] = {"row": pa.array(np.arange(start, start + n, dtype=np.int64))}
-    for k, v in columns.items():
-        data[k] = pa.array(np.asarray(v, dtype=float))
-    data["seed"] = pa.array([seed] * n if seed is not None else [None] * n, type=pa.int64())
-    data["draw"] = pa.array(draw if draw is not None else [None] * n, type=pa.int64())
-    for k in keys:
-        data[k] = pa.array(metrics[k], type=pa.float64())
-    data["status"] = pa.array(status, type=pa.string())
-    return pa.table(data)
 
 
 @dataclass
@@ -236,187 +113,11 @@ def _status_counts(statuses: list[str]) -> dict[str, int]:
     return counts
 
 
-# --- checks of the arguments --------------------------------------------------------------------------------------
-
-
-def check_out(out: str | Path) -> Path:
-    """Validate the output directory argument; return it as a Path.
-
-    Parameters
-    ----------
-    out : str or Path
-        A directory path: not empty (an empty ``--out`` would put the chunks in
-        the current directory), not an existing file.
-    """
-    if isinstance(out, str) and not out.strip():
-        raise InputError("--out: empty; allowed: a directory path (use --out . for the current directory)",
-                         field="--out")
-    if not isinstance(out, (str, Path)):
-        raise InputError(f"--out: got {out!r}; allowed: a directory path", field="--out")
-    p = Path(out)
-    if p.exists() and not p.is_dir():
-        what = "a file" if p.is_file() else describe_mode(p.stat().st_mode)
-        raise InputError(f"--out {p}: is {what}; allowed: a directory (new or written by modeshift sweep)",
-                         field="--out")
-    return check_output_dir(p, "--out")
-
-
-def check_chunk(chunk: Any, total_rows: int) -> int:
-    """Validate ``--chunk`` for a sweep of ``total_rows``; return it.
-
-    Parameters
-    ----------
-    chunk : int
-        Transitions per chunk: 1 to :data:`~modeshift.sweep.store.MAX_CHUNK`, and at most
-        :data:`~modeshift.sweep.store.MAX_CHUNKS` chunks in all.
-    total_rows : int
-        Transitions of the sweep.
-    """
-    if not (isinstance(chunk, int) and not isinstance(chunk, bool) and 1 <= chunk <= store.MAX_CHUNK):
-        raise InputError(f"--chunk: got {chunk!r}; allowed: an integer from 1 to {store.MAX_CHUNK}", field="--chunk")
-    n = math.ceil(total_rows / chunk)
-    if n > store.MAX_CHUNKS:
-        need = math.ceil(total_rows / store.MAX_CHUNKS)
-        raise InputError(f"--chunk: got {chunk}, {n} chunks of the {total_rows} transitions; allowed: at least {need} "
-                         f"(at most {store.MAX_CHUNKS} chunks)", field="--chunk")
-    return chunk
-
-
-def check_timeout(value: Any, option: str) -> float:
-    """Validate a timeout in seconds: a finite number > 0 and <= :data:`MAX_TIMEOUT_S`; return it as float.
-
-    Parameters
-    ----------
-    value : float
-        The timeout [s].
-    option : str
-        The option's name, for the message.
-    """
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if not (ok and 0 < value <= MAX_TIMEOUT_S):
-        raise InputError(f"{option}: got {value!r}; allowed: a number of seconds > 0 and <= {MAX_TIMEOUT_S:g}",
-                         field=option)
-    return float(value)
-
-
-_ADDRESS = re.compile(r"(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9.-]*[A-Za-z0-9])?):([0-9]{1,5})")
-
-
-def parse_scheduler_address(address: Any) -> tuple[str, str, int]:
-    """Split a scheduler address ``tcp://host:port`` or ``tls://host:port``; raise :class:`InputError` otherwise.
-
-    Parameters
-    ----------
-    address : str
-        The address (``host`` a name, an IPv4 address or ``[IPv6]``; ``port`` 1 to 65535).
-
-    Returns
-    -------
-    tuple
-        ``(scheme, host, port)``.
-    """
-    m = _ADDRESS.fullmatch(address) if isinstance(address, str) else None
-    if m is None or not 1 <= int(m.group(3)) <= 65535:
-        shown = address if isinstance(address, str) and len(address) <= 80 else f"{str(address)[:77]}..."
-        raise InputError(f"--scheduler: got {shown!r}; allowed: a Dask scheduler address tcp://host:port or "
-                         "tls://host:port (port 1 to 65535)", field="--scheduler")
-    return m.group(1), m.group(2).strip("[]"), int(m.group(3))
-
-
-def _ask_scheduler(address: str, timeout_s: float) -> Any:
-    """The Dask handshake and an ``identity`` request, within ``timeout_s`` in all (in a loop of its own)."""
-    import asyncio
-    from concurrent.futures import ThreadPoolExecutor
-
-    async def ask() -> Any:
-        from distributed.comm import connect
-        from distributed.security import Security
-
-        async def talk() -> Any:
-            comm = await connect(address, timeout=timeout_s, **Security().get_connection_args("client"))
-            try:
-                await comm.write({"op": "identity", "n_workers": 0})
-                return await comm.read()
-            finally:
-                comm.abort()
-
-        return await asyncio.wait_for(talk(), timeout_s)
-
-    with ThreadPoolExecutor(1, thread_name_prefix="modeshift-scheduler-probe") as pool:
-        return pool.submit(asyncio.run, ask()).result()
-
-
-def connect_scheduler(address: str, *, connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S,
-                      answer_timeout_s: float = DEFAULT_ANSWER_TIMEOUT_S,
-                      notice: Callable[[str], None] | None = None) -> Any:
-    """Connect to a Dask scheduler, checked; raise :class:`InputError` naming ``--scheduler`` if it fails.
-
-    First a plain TCP connection within ``connect_timeout_s`` (a refused port fails at once), then the
-    Dask handshake and an ``identity`` request, answered within ``answer_timeout_s``, then the
-    :class:`distributed.Client`.  Something that accepts connections but never answers fails after
-    ``answer_timeout_s``; something that answers but is not a Dask scheduler fails too.
-
-    Parameters
-    ----------
-    address : str
-        ``tcp://host:port`` or ``tls://host:port`` (TLS settings from the Dask configuration).
-    connect_timeout_s : float
-        Seconds for the connection.
-    answer_timeout_s : float
-        Seconds for the scheduler's answer once connected.
-    notice : callable, optional
-        ``notice(line)``: the scheduler has no worker yet.
-
-    Returns
-    -------
-    distributed.Client
-    """
-    _, host, port = parse_scheduler_address(address)
-    connect_timeout_s = check_timeout(connect_timeout_s, "--connect-timeout")
-    answer_timeout_s = check_timeout(answer_timeout_s, "--answer-timeout")
-    allowed = "allowed: the address of a running Dask scheduler"
-
-    def fail(msg: str) -> InputError:
-        return InputError(f"--scheduler: {address}: {msg}; {allowed}", field="--scheduler")
-
-    try:
-        with socket.create_connection((host, port), timeout=connect_timeout_s):
-            pass
-    except socket.gaierror as exc:
-        raise fail(f"host {host!r} not found ({exc.strerror or exc})") from None
-    except ConnectionRefusedError:
-        raise fail("connection refused (nothing listens there)") from None
-    except TimeoutError:
-        raise fail(f"no connection within {connect_timeout_s:g} s (--connect-timeout)") from None
-    except OSError as exc:
-        raise fail(f"cannot connect ({exc.strerror or exc})") from None
-    try:
-        reply = _ask_scheduler(address, answer_timeout_s)
-    except TimeoutError:
-        raise fail(f"connected, but no answer within {answer_timeout_s:g} s (--answer-timeout)") from None
-    except Exception as exc:  # noqa: BLE001 - whatever a peer that is not a scheduler makes the handshake raise
-        why = " ".join(f"{type(exc).__name__}: {exc}".split())[:160]
-        raise fail(f"connected, but the Dask handshake failed ({why})") from None
-    if not (isinstance(reply, dict) and reply.get("type") == "Scheduler"):
-        raise fail(f"connected, but it is not a Dask scheduler (it answered {str(reply)[:80]!r})")
-    from distributed import Client
-
-    try:
-        client = Client(address, timeout=connect_timeout_s + answer_timeout_s, set_as_default=False)
-    except Exception as exc:  # noqa: BLE001
-        why = " ".join(f"{type(exc).__name__}: {exc}".split())[:160]
-        raise fail(f"the Dask client could not start ({why})") from None
-    if reply.get("n_workers") == 0 and notice is not None:
-        notice(f"--scheduler: {address} has no worker yet; the chunks wait until one joins")
-    return client
-
-
 # --- the manifest and the chunks of a run -------------------------------------------------------------------------
 
 
 def _columns(spec: SweepSpec) -> list[str]:
-    keys = _cycle_metric_keys() if spec.cycle is not None else METRIC_KEYS
-    return ["row", *spec.varied, "seed", "draw", *keys, "status"]
+    return row_columns(spec.varied, spec.cycle is not None)
 
 
 def _count(n: int, what: str) -> str:
