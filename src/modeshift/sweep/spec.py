@@ -25,11 +25,8 @@ the ``extends`` chain and the cycle's CSV file (their SHA-256 in ``files``), and
 itself (``cycle_trace_sha256``, of its time and speed samples, built-in cycles too).  A resumed sweep whose
 files changed is refused with one line naming the file, and a run uses the trace read when it started.
 
-Rows: every grid point crossed with every draw, row ``r = g n + d`` for grid
-point ``g`` (the first grid name varies slowest) and draw ``d``; every grid
-point sees the same ``n`` draws (common random numbers).  The draws are made up
-front from ``numpy.random.default_rng(seed)``, name after name in file order, so
-a row does not depend on the chunk size or on which worker runs it.
+Rows: every grid point crossed with every draw (:mod:`.plan`, which holds the parsed :class:`SweepSpec`);
+the draws and their distributions: :mod:`.draws` (both re-exported here).
 
 Every varied name is a ``--set`` name.  Structural values (horizons, sample
 time, duration, choices, switches) cannot vary inside one batched run: the sweep
@@ -49,38 +46,26 @@ code 2 on the command line):
   a 64-bit integer); ``n`` an integer ``>= 1``; numbers finite (an integer too
   large for a float is refused, not rounded).
 
-``truncnormal`` draws are exact in the far tail too: a window more than 30
-standard deviations from the mean is sampled by inversion of the tail written
-with the Mills ratio (:func:`truncnormal_from_uniform`); nearer windows keep the
-plain inversion of the normal CDF, so their draws do not change.
+``truncnormal`` draws are exact in the far tail too (:func:`truncnormal_from_uniform`).
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import os
 import tomllib
-from dataclasses import dataclass, field
-from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..scenario import Scenario, ScenarioError, field_specs, load_scenario
-from .digests import file_digest, scenario_files, trace_digest
+from ..scenario import ScenarioError, field_specs
+from .digests import file_digest, scenario_files
+from .draws import DISTRIBUTIONS, Draw, truncnormal_from_uniform
+from .plan import GridAxis, SweepSpec
 
 __all__ = ["GridAxis", "Draw", "SweepSpec", "load_spec", "parse_spec", "DISTRIBUTIONS", "DEFAULT_MAX_ROWS",
            "HARD_MAX_ROWS", "MAX_SEED", "MAX_SPEC_BYTES", "check_max_rows", "truncnormal_from_uniform"]
-
-DISTRIBUTIONS = {
-    "uniform": ("low", "high"),
-    "normal": ("mean", "sd"),
-    "truncnormal": ("mean", "sd", "low", "high"),
-}
-"""Monte Carlo distributions and their parameters, in order."""
 
 _TOP_KEYS = ("scenario", "controller", "description", "set", "grid", "monte_carlo", "cycle")
 
@@ -105,236 +90,6 @@ MAX_SEED = 2**63 - 1
 
 MAX_SPEC_BYTES = 1 << 20
 """Largest sweep file read (1 MiB)."""
-
-_TAIL_SD = 30.0
-"""Standardised distance of a truncnormal window beyond which the tail inversion is used."""
-
-_SQRT_HALF_PI = math.sqrt(0.5 * math.pi)
-
-
-def _mills(x: np.ndarray) -> np.ndarray:
-    """Mills ratio ``R(x) = (1 - Phi(x)) / phi(x)``, accurate for large ``x``."""
-    from scipy.special import erfcx
-
-    return _SQRT_HALF_PI * erfcx(x / math.sqrt(2.0))
-
-
-def _tail_offsets(u: np.ndarray, a: float, w: float) -> np.ndarray:
-    """Offsets ``t = z - a`` of a standard normal truncated to ``[a, a + w]``, ``a > 0``, by inversion at ``u``.
-
-    With ``G(t) = (1 - Phi(a + t)) / (1 - Phi(a)) = exp(-(a t + t^2/2)) R(a + t) / R(a)``
-    (``R`` the Mills ratio) the draw solves ``-log G(t) = -log(1 - u (1 - G(w)))``;
-    ``h(t) = -log G(t)`` is increasing and convex with ``h'(t) = 1 / R(a + t)``, so
-    Newton's method started right of the root (from the quadratic part of ``h``)
-    converges monotonically.  No difference of tail probabilities is formed, so
-    nothing underflows or cancels however far out the window is.
-    """
-    log_ra = np.log(_mills(np.asarray(a, dtype=float)))
-    with np.errstate(over="ignore", invalid="ignore"):
-        log_gw = -(a * w + 0.5 * w * w) + np.log(_mills(np.asarray(a + w, dtype=float))) - log_ra
-    c = -np.expm1(log_gw)  # 1 - G(w), the window's share of the tail
-    e = -np.log1p(-u * c)
-    t = 2.0 * e / (a * (1.0 + np.sqrt(1.0 + 2.0 * e / (a * a))))
-    for _ in range(50):
-        r = _mills(a + t)
-        step = (a * t + 0.5 * t * t - np.log(r) + log_ra - e) * r
-        t_new = np.clip(t - step, 0.0, w)
-        done = np.all(np.abs(t_new - t) <= 1e-13 * np.abs(t_new))
-        t = t_new
-        if done:
-            break
-    return t
-
-
-def truncnormal_from_uniform(u: np.ndarray, mean: float, sd: float, low: float, high: float) -> np.ndarray:
-    """Normal ``(mean, sd)`` draws truncated to ``[low, high]``, by inversion of uniforms ``u`` in ``[0, 1)``.
-
-    Within 30 standard deviations of the mean the normal CDF is inverted
-    directly (on the side of the mean where the tail is the more accurate).
-    A window farther out, where the normal CDF underflows, is inverted in the
-    tail written with the Mills ratio (exact to a few units in the last place
-    of the offset from the near bound), so the draws pile up against the near
-    bound as they should.
-
-    Parameters
-    ----------
-    u : ndarray
-        Uniforms in ``[0, 1)``, one per draw.
-    mean, sd : float
-        Mean and standard deviation of the normal (``sd > 0``).
-    low, high : float
-        The window, ``low < high``.
-
-    Returns
-    -------
-    ndarray
-        One draw per uniform, in ``[low, high]``.
-
-    Examples
-    --------
-    >>> x = truncnormal_from_uniform(np.array([0.0, 0.5]), 0.02, 0.0001, 0.5, 0.6)
-    >>> bool(np.all((x >= 0.5) & (x < 0.5 + 1e-6)))
-    True
-    """
-    from scipy.special import ndtr, ndtri
-
-    a, b = (low - mean) / sd, (high - mean) / sd
-    if a > _TAIL_SD:  # far in the upper tail: offsets above ``low``
-        return np.clip(low + sd * _tail_offsets(u, a, b - a), low, high)
-    if b < -_TAIL_SD:  # far in the lower tail: the mirror image, offsets below ``high``
-        return np.clip(high - sd * _tail_offsets(u, -b, b - a), low, high)
-    flip = a > 0  # both bounds in the upper tail: invert the mirrored lower tail
-    if flip:
-        a, b = -b, -a
-    pa, pb = ndtr(a), ndtr(b)
-    z = ndtri(pa + u * (pb - pa))
-    x = mean + sd * (-z if flip else z)
-    return np.clip(x, low, high)
-
-
-@dataclass(frozen=True)
-class GridAxis:
-    """One grid dimension: a ``--set`` name and its values."""
-
-    name: str
-    values: tuple[float, ...]
-
-
-@dataclass(frozen=True)
-class Draw:
-    """One Monte Carlo value: a ``--set`` name, a distribution and its parameters."""
-
-    name: str
-    dist: str
-    params: tuple[float, ...]
-
-    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        """``n`` draws from ``rng``.
-
-        ``truncnormal`` draws by inversion (:func:`truncnormal_from_uniform`),
-        so it uses exactly ``n`` uniforms.
-
-        Parameters
-        ----------
-        rng : numpy.random.Generator
-        n : int
-            Number of draws.
-        """
-        p = self.params
-        if self.dist == "uniform":
-            return rng.uniform(p[0], p[1], n)
-        if self.dist == "normal":
-            return rng.normal(p[0], p[1], n)
-        return truncnormal_from_uniform(rng.uniform(0.0, 1.0, n), *p)
-
-
-@dataclass(frozen=True)
-class SweepSpec:
-    """A parsed, validated sweep file (see module docstring).
-
-    Use :func:`load_spec` or :func:`parse_spec`.
-    """
-
-    scenario: str
-    """Base scenario: shipped name or resolved path."""
-    controller: str
-    fixed: dict[str, Any]
-    """``[set]``: fixed overrides of the base scenario."""
-    grid: tuple[GridAxis, ...]
-    draws: tuple[Draw, ...]
-    n_draws: int
-    """Monte Carlo draws per grid point (1 without ``[monte_carlo]``)."""
-    seed: int | None
-    description: str = ""
-    text: str = field(default="", compare=False)
-    """The file's text (kept in the manifest)."""
-    cycle: str | None = None
-    """A drive cycle (built-in name or resolved CSV path): each row is a whole cycle run, not one transition."""
-    files: dict[str, str] = field(default_factory=dict)
-    """SHA-256 of the content of every file the sweep names (scenario chain, cycle CSV), by path."""
-    trace: Any = field(default=None, compare=False, repr=False)
-    """The drive cycle's trace as read when the spec was loaded (a cycle sweep runs this one)."""
-
-    @property
-    def varied(self) -> list[str]:
-        """Varied names: grid names, then Monte Carlo names."""
-        return [a.name for a in self.grid] + [d.name for d in self.draws]
-
-    @property
-    def grid_shape(self) -> tuple[int, ...]:
-        """Number of values of each grid name."""
-        return tuple(len(a.values) for a in self.grid)
-
-    @property
-    def size(self) -> int:
-        """Number of transitions (rows)."""
-        return math.prod(self.grid_shape) * self.n_draws
-
-    @cached_property
-    def base(self) -> Scenario:
-        """The base scenario with the ``[set]`` overrides."""
-        return load_scenario(self.scenario, self.fixed)
-
-    @cached_property
-    def _mc(self) -> dict[str, np.ndarray]:
-        rng = np.random.default_rng(self.seed)
-        return {d.name: d.sample(rng, self.n_draws) for d in self.draws}
-
-    def to_dict(self) -> dict[str, Any]:
-        """Normalised content (JSON-able): what the spec hash covers (``cycle`` only in a cycle sweep)."""
-        out = {
-            "scenario": self.scenario,
-            "controller": self.controller,
-            "set": dict(self.fixed),
-            "grid": {a.name: list(a.values) for a in self.grid},
-            "monte_carlo": None if not self.draws else {
-                "n": self.n_draws, "seed": self.seed, **{d.name: {d.dist: list(d.params)} for d in self.draws}
-            },
-        }
-        if self.cycle is not None:
-            out["cycle"] = self.cycle
-            if self.trace is not None:
-                out["cycle_trace_sha256"] = trace_digest(self.trace)
-        if self.files:
-            out["files"] = dict(sorted(self.files.items()))
-        return out
-
-    def spec_hash(self) -> str:
-        """SHA-256 of the normalised spec (with the content digests of its files) and of every value of the base."""
-        payload = {"spec": self.to_dict(), "base": self.base.to_flat()}
-        blob = json.dumps(payload, sort_keys=True, default=repr).encode()
-        return hashlib.sha256(blob).hexdigest()
-
-    def columns(self, start: int, stop: int) -> dict[str, np.ndarray]:
-        """Varied values of rows ``start..stop-1``: name -> array of shape ``(stop - start,)``.
-
-        Parameters
-        ----------
-        start, stop : int
-            Row range (``stop`` excluded).
-        """
-        if not (0 <= start <= stop <= self.size):
-            raise ValueError(f"rows {start}..{stop} outside 0..{self.size}")
-        rows = np.arange(start, stop, dtype=np.int64)
-        g, d = np.divmod(rows, self.n_draws)
-        out: dict[str, np.ndarray] = {}
-        if self.grid:
-            idx = np.unravel_index(g, self.grid_shape)
-            for axis, ix in zip(self.grid, idx, strict=True):
-                out[axis.name] = np.asarray(axis.values, dtype=float)[ix]
-        for name, values in self._mc.items():
-            out[name] = values[d]
-        return out
-
-    def draw_index(self, start: int, stop: int) -> np.ndarray:
-        """Monte Carlo draw index of rows ``start..stop-1``.
-
-        Parameters
-        ----------
-        start, stop : int
-            Row range (``stop`` excluded).
-        """
-        return np.arange(start, stop, dtype=np.int64) % self.n_draws
 
 
 def _err(where: str, msg: str) -> ScenarioError:
