@@ -87,354 +87,64 @@ Solving inside the compiled loop: DAQP through its C API (:mod:`.daqp_native`, w
 workspaces per scenario, no Python call per solve); OSQP, which has no C entry points in its
 Python package, through a Python call per solve (:mod:`.pycall`; the memory row passes by its
 address, since code compiled without the reference-counting runtime hands no array to object mode).
+
+The pieces: :mod:`.constrained_design` builds the QP's fixed data and the parameter row,
+:mod:`.constrained_kernels` is the compiled step, :mod:`.constrained_layout` the layout of its rows.
 """
 
 from __future__ import annotations
 
-import ctypes
-import math
-
-import numba as nb
 import numpy as np
 
 from ..scenario import ScenarioBatch
 from . import layout as C
-from .actuator_model import ActuatorDesignModel, design_advance, jerk_prediction_matrices
-from .daqp_native import DaqpWorkspaces, daqp_solve
+from .constrained_design import ConstrainedQPDesign
+from .constrained_kernels import (
+    _predicts,
+    _qp_state,
+    _sync_rows,
+    constrained_commit,
+    constrained_reset,
+    constrained_step,
+)
+from .constrained_layout import (
+    CNT_FALLBACKS,
+    CNT_SHORTCUTS,
+    CNT_SOLVES,
+    H_BACKEND,
+    H_DESIGN,
+    H_JMAX,
+    H_LOW0,
+    H_ND,
+    H_NX,
+    H_PRE,
+    H_SACT,
+    H_SACTP,
+    H_SCNT,
+    H_SF,
+    H_SLOW,
+    H_SMEANS,
+    H_SPF,
+    H_SPLOW,
+    H_SPUP,
+    H_SPZ,
+    H_SUP,
+    H_SUSE,
+    H_SX,
+    H_SZ,
+    H_UP0,
+)
+from .daqp_native import DaqpWorkspaces
 from .law import Law
-from .limiter import magnitude_bounds, pack_bounds, project
-from .model import ControlModel, check_euler_design
-from .mpc import MPCMatrices, mpc_matrices, prediction_matrices, unconstrained_gains
-from .pycall import dispatch
+from .limiter import pack_bounds
 from .qp import INF, DenseQP, QPBackend, make_backend
-from .reference import ReferenceModel
 
-__all__ = ["ConstrainedMPCLaw", "constrained_step", "constrained_commit", "constrained_reset"]
-
-# ---- header of a parameter row (counts and offsets; entries are floats holding integers) -------
-H_NX, H_NZU, H_NZ, H_M, H_NP, H_NC, H_SOFT, H_PRE, H_DESIGN, H_ND, H_D, H_JMAX, H_BACKEND = range(13)
-# offsets into the parameter row
-H_GK, H_JJ, H_UBZ, H_LOW0, H_UP0, H_AD, H_BD, H_XI, H_APINV, H_PHI = range(13, 23)
-# offsets into the state row
-H_SF, H_SLOW, H_SUP, H_SLZ, H_SACT, H_SACTP, H_SMEANS, H_SX, H_SZ, H_SCNT = range(23, 33)
-# the synchronisation deadline: on/off, samples from the mode-3 entry to it, the slip's sign deadband (rad/s), offset
-# of [S_x, S_z] in lp, number of the engine-error variables t in z (N_p with the deadline, else 0)
-H_SYNC, H_NSYNC, H_SDEAD, H_SS, H_NT = range(33, 38)
-H_RPRED = 38  # the set-point over the horizon: 0 r(k) held, 1 the reference model's prediction, 2 that where its
-# load is known or estimated (controller.setpoint_horizon = "held", "predicted", "auto")
-H_KNOWS = 39  # 1: the controller knows the road load (controller.knows_load)
-# the paper's QP without the engine-error variables t (solved while all of them are 0): its size, and the offsets
-# of its vectors f, [lb; bl], [ub; bu], z in the state row; the slot telling the Python solver which QP it solves
-H_NZP, H_SPF, H_SPLOW, H_SPUP, H_SPZ, H_SUSE = range(40, 46)
-N_HEADER = 46
-# counters in the state row (from H_SCNT)
-CNT_SOLVES, CNT_FALLBACKS, CNT_SHORTCUTS = 0, 1, 2
-
-BACKEND_DAQP = 0
-BACKEND_PYTHON = 1
+__all__ = ["ConstrainedMPCLaw", "constrained_step", "constrained_commit", "constrained_reset",
+           # the memory layout (:mod:`.constrained_layout`), read here by the exporters and tests
+           "H_BACKEND", "H_DESIGN", "H_LOW0", "H_SACTP", "H_SMEANS", "H_UP0"]
 
 
-def _offsets(sizes: list[tuple[int, int]], start: int) -> tuple[dict[int, int], int]:
-    out = {}
-    o = start
-    for key, size in sizes:
-        out[key] = o
-        o += size
-    return out, o
-
-
-@nb.njit(cache=True, _nrt=False)
-def constrained_reset(lp, ls) -> None:
-    """Fresh memory of one scenario: constant bound rows written once, actuator states at rest, counters zero."""
-    ls[:] = 0.0
-    nz = int(lp[H_NZ])
-    m = int(lp[H_M])
-    o_low, o_up = int(lp[H_SLOW]), int(lp[H_SUP])
-    o_l0, o_u0 = int(lp[H_LOW0]), int(lp[H_UP0])
-    for q in range(nz + m):
-        ls[o_low + q] = lp[o_l0 + q]
-        ls[o_up + q] = lp[o_u0 + q]
-
-
-@nb.njit(cache=True, _nrt=False)
-def _qp_state(lp, ls, wk, est_on) -> None:
-    """The augmented state of the design model into the state row at ``H_SX`` (the paper's (16), or with
-    the actuator states), from the supervisor's ``wk[W_X:+4]`` (and the estimate ``wk[W_WEST:+4]``)."""
-    X = int(lp[H_SX])
-    x4 = C.W_X
-    if lp[H_DESIGN] == 0.0:
-        for q in range(4):
-            ls[X + q] = wk[x4 + q]
-        return
-    nd = int(lp[H_ND])
-    na = nd - 2
-    o_act, o_actp = int(lp[H_SACT]), int(lp[H_SACTP])
-    if est_on:
-        # offset-free prediction: the increment whose drift matches the estimate,
-        # A_d dx_d = (A_d - I) x_d + B_d u(k-1) + xi + disturbances (pseudo-inverse: the
-        # delay line makes A_d singular)
-        o_ad, o_bd, o_xi, o_ap = int(lp[H_AD]), int(lp[H_BD]), int(lp[H_XI]), int(lp[H_APINV])
-        xd = C.W_LAW  # x_d, then the target, in the law's scratch
-        tg = C.W_LAW + nd
-        wk[xd] = wk[C.W_WEST]
-        wk[xd + 1] = wk[C.W_WEST + 1]
-        for q in range(na):
-            wk[xd + 2 + q] = ls[o_act + q]
-        for r in range(nd):
-            a = 0.0
-            for c in range(nd):
-                a += lp[o_ad + nd * r + c] * wk[xd + c]
-            b = 0.0
-            for c in range(3):
-                b += lp[o_bd + 3 * r + c] * wk[C.W_UPREV + c]
-            wk[tg + r] = a - wk[xd + r] + b + lp[o_xi + r]
-        wk[tg] += wk[C.W_WEST + 2]
-        wk[tg + 1] += wk[C.W_WEST + 3]
-        for r in range(nd):
-            a = 0.0
-            for c in range(nd):
-                a += lp[o_ap + nd * r + c] * wk[tg + c]
-            ls[X + r] = a
-        ls[X + nd] = wk[C.W_WEST]
-        ls[X + nd + 1] = wk[C.W_WEST + 1]
-        for q in range(na):
-            ls[X + nd + 2 + q] = ls[o_act + q]
-    else:
-        ls[X] = wk[x4]
-        ls[X + 1] = wk[x4 + 1]
-        for q in range(na):
-            ls[X + 2 + q] = ls[o_act + q] - ls[o_actp + q]
-        ls[X + 2 + na] = wk[x4 + 2]
-        ls[X + 3 + na] = wk[x4 + 3]
-        for q in range(na):
-            ls[X + 4 + na + q] = ls[o_act + q]
-
-
-@nb.njit(cache=True, _nrt=False)
-def _predicts(lp, est_on) -> bool:
-    """Whether the set-point over the horizon is the reference model's prediction (``controller.setpoint_horizon``;
-    ``auto``: where the reference model's load is known or estimated)."""
-    mode = lp[H_RPRED]
-    return mode == 1.0 or (mode == 2.0 and (lp[H_KNOWS] != 0.0 or est_on))
-
-
-@nb.njit(cache=True, _nrt=False)
-def _sync_rows(lp, ls, o_x, o_low, o_up, r0, o_zf, k3, check) -> tuple[bool, bool]:
-    """The synchronisation deadline of the ``k3``-th sample since the mode-3 entry (module docstring), into the
-    stacked bound vectors ``ls[o_low:]``, ``ls[o_up:]``: the bounds of the engine-error variables ``t`` and of the
-    deadline rows (stacked index ``r0`` on, ``N_p`` rows).  Returns whether the unconstrained minimiser of the
-    paper's cost ``ls[o_zf:]`` (with ``t = 0``) is still the QP's solution as far as they go (with ``check``; else
-    True), and whether some ``t`` is free (the cost is then not the paper's)."""
-    nx = int(lp[H_NX])
-    nzu = int(lp[H_NZU])
-    N_p = int(lp[H_NP])
-    i_t = int(lp[H_NZP])  # t follow the moves and the slacks in z
-    for q in range(N_p):
-        ls[o_low + i_t + q] = 0.0  # t = 0: the engine's error counts (the paper's cost)
-        ls[o_up + i_t + q] = 0.0
-        ls[o_low + r0 + q] = -INF
-        ls[o_up + r0 + q] = INF
-    h = nx // 2  # the speeds of the augmented state [dx_d; x_d]: w_m, w_e lead x_d
-    s0 = ls[o_x + h] - ls[o_x + h + 1]  # slip w_m - w_e (eps, section 3)
-    dead = lp[H_SDEAD]
-    if abs(s0) <= dead:
-        return True, False  # in the lock window already (and the sensors cannot tell the slip's side)
-    q_d = lp[H_NSYNC] - k3  # samples to the deadline
-    free = False
-    if q_d <= N_p:
-        q = max(int(q_d), 1)  # the slip is in the lock window by the deadline (or by the next sample, once passed)
-        b = dead
-        for p in range(q, N_p):
-            # after it the clutch is locked: the engine runs with the motor, its own error is free
-            ls[o_low + i_t + p] = -INF
-            ls[o_up + i_t + p] = INF
-            free = True
-    else:
-        q = N_p  # the deadline beyond the horizon: at least the linear progress towards it
-        b = dead + (abs(s0) - dead) * (1.0 - N_p / q_d)
-    w = nx + nzu
-    rq = int(lp[H_SS]) + (q - 1) * w
-    sx = 0.0
-    for c in range(nx):
-        sx += lp[rq + c] * ls[o_x + c]
-    if s0 > 0.0:
-        ls[o_up + r0 + q - 1] = b - sx  # [S_z, -1, 1] z <= b - S_x x: slip(k+q) <= b (s_+ relaxes it)
-    else:
-        ls[o_low + r0 + q - 1] = -b - sx  # [S_z, -1, 1] z >= -b - S_x x: slip(k+q) >= -b (s_- relaxes it)
-    if not check or free:
-        return not free, free  # with some t free the cost is not the paper's: solve
-    sz = sx
-    for a in range(nzu):
-        sz += lp[rq + nx + a] * ls[o_zf + a]
-    return (sz <= b if s0 > 0.0 else sz >= -b), False
-
-
-def _memory_row(address: int, n: int) -> np.ndarray:
-    """The float64 memory row at ``address`` (``n`` entries) as a NumPy view."""
-    return np.ctypeslib.as_array((ctypes.c_double * n).from_address(address))
-
-
-@nb.njit(cache=True)
-def _call_solver(handle: int, address: int, n: int) -> float:
-    """Call the Python solver of ``handle`` on the memory row at ``address`` (scalars only cross into object mode)."""
-    with nb.objmode(res="float64"):
-        res = float(dispatch(handle, _memory_row(address, n)))
-    return res
-
-
-@nb.njit(cache=True, _nrt=False)
-def constrained_step(lp, ls, li, sp, j, wk, wm, we, est_on) -> None:  # noqa: C901
-    """``u(k) = u(k-1) + du(k)``, ``du(k)`` the first block of the QP solution, for scenario ``j``.
-
-    Inputs and output in the scratch row ``wk`` (see :func:`modeshift.control.registry.law_step`).
-    First the unconstrained minimiser ``-H^{-1} f`` of the paper's cost (eq. (30) for all ``N_c`` moves) is
-    checked against every constraint; where it is feasible (and every ``t`` of the deadline is 0) it *is* the
-    solution of the strictly convex QP (no solve).  Else the QP is solved (DAQP in compiled code, warm-started by
-    the previous active set; the QP without ``t`` while they are all 0; OSQP through Python); a failed solve falls
-    back to the safe command (module docstring).
-    """
-    nx = int(lp[H_NX])
-    nzu = int(lp[H_NZU])
-    nz = int(lp[H_NZ])
-    N_p = int(lp[H_NP])
-    N_c = int(lp[H_NC])
-    soft = lp[H_SOFT] != 0.0
-    o_f, o_low, o_up = int(lp[H_SF]), int(lp[H_SLOW]), int(lp[H_SUP])
-    o_lz, o_x, o_z, o_cnt = int(lp[H_SLZ]), int(lp[H_SX]), int(lp[H_SZ]), int(lp[H_SCNT])
-    _qp_state(lp, ls, wk, est_on)
-    LO, HI, ZF = o_lz, o_lz + 3, o_lz + 6  # magnitude bounds and the unconstrained minimiser, in the state row
-    UP = C.W_UPREV
-    magnitude_bounds(sp, wm, we, True, ls, LO, HI)
-    o_gk = int(lp[H_GK])
-    w = nx + 3
-    # the reference's increment over the next sample (that set-point over the horizon, where it is on)
-    dref = wk[C.W_RNEXT] - wk[C.W_R] if _predicts(lp, est_on) else 0.0
-    nt = int(lp[H_NT])
-    # f = G [x; r; dref] (Phi'(F x - R_s); with the deadline also R_s,e - F_e x for t) and the unconstrained
-    # minimiser of the paper's cost zf = K_free [x; r; dref]
-    for q in range(nt):
-        ra = o_gk + (nzu + q) * w
-        sf = 0.0
-        for b in range(nx):
-            sf += lp[ra + b] * ls[o_x + b]
-        for b in range(2):
-            sf += lp[ra + nx + b] * wk[C.W_R + b]
-        sf += lp[ra + nx + 2] * dref
-        ls[o_f + int(lp[H_NZP]) + q] = sf
-    for a in range(nzu):
-        sf = 0.0
-        sz = 0.0
-        ra = o_gk + a * w
-        rz = o_gk + (nzu + nt + a) * w
-        for b in range(nx):
-            sf += lp[ra + b] * ls[o_x + b]
-            sz += lp[rz + b] * ls[o_x + b]
-        for b in range(2):
-            sf += lp[ra + nx + b] * wk[C.W_R + b]
-            sz += lp[rz + nx + b] * wk[C.W_R + b]
-        sf += lp[ra + nx + 2] * dref
-        sz += lp[rz + nx + 2] * dref
-        ls[o_f + a] = sf
-        ls[ZF + a] = sz
-    ok = lp[H_PRE] != 0.0
-    o_ub = int(lp[H_UBZ])
-    for l in range(N_c):
-        for i in range(3):
-            dlo = ls[LO + i] - wk[UP + i]
-            dhi = ls[HI + i] - wk[UP + i]
-            ls[o_low + nz + 3 * l + i] = dlo
-            ls[o_up + nz + 3 * l + i] = dhi
-            c = 0.0
-            for q in range(l + 1):
-                c += ls[ZF + 3 * q + i]
-            if c < dlo or c > dhi or abs(ls[ZF + 3 * l + i]) > lp[o_ub + 3 * l + i]:
-                ok = False
-    if soft:
-        jm = lp[H_JMAX]
-        o_jj = int(lp[H_JJ])
-        wj = nx + nzu
-        for q in range(N_p):
-            rq = o_jj + q * wj
-            jx = 0.0
-            for b in range(nx):
-                jx += lp[rq + b] * ls[o_x + b]
-            ls[o_up + nz + nzu + q] = jm - jx
-            ls[o_up + nz + nzu + N_p + q] = jm + jx
-            if ok:
-                jz = jx
-                for a in range(nzu):
-                    jz += lp[rq + nx + a] * ls[ZF + a]
-                if abs(jz) > jm:
-                    ok = False
-    free = True  # solve the full QP (without the deadline it is the paper's)
-    if lp[H_SYNC] != 0.0:
-        k3 = ls[o_cnt + CNT_SOLVES] + ls[o_cnt + CNT_SHORTCUTS]  # mode-3 samples before this one
-        good, free = _sync_rows(lp, ls, o_x, o_low, o_up, nz + nzu + (2 * N_p if soft else 0), ZF, k3, ok)
-        if not good:
-            ok = False
-    if ok:
-        for i in range(3):
-            wk[C.W_U + i] = wk[UP + i] + ls[ZF + i]
-        ls[o_cnt + CNT_SHORTCUTS] += 1.0
-        return
-    m = int(lp[H_M])
-    z = ls[o_z: o_z + nz]
-    if not free:
-        # every t at 0: the paper's QP without them (the second workspace), its vectors copied out of the full ones
-        nzp = int(lp[H_NZP])
-        o_pf, o_pl, o_pu, o_pz = int(lp[H_SPF]), int(lp[H_SPLOW]), int(lp[H_SPUP]), int(lp[H_SPZ])
-        for a in range(nzp):
-            ls[o_pf + a] = ls[o_f + a]
-            ls[o_pl + a] = ls[o_low + a]
-            ls[o_pu + a] = ls[o_up + a]
-        for r in range(m):
-            ls[o_pl + nzp + r] = ls[o_low + nz + r]
-            ls[o_pu + nzp + r] = ls[o_up + nz + r]
-        ls[int(lp[H_SUSE])] = 1.0
-        if lp[H_BACKEND] == BACKEND_DAQP:
-            flag, _it = daqp_solve(li, li.shape[0] // 2 + j, ls[o_pf: o_pf + nzp], ls[o_pl: o_pl + nzp + m],
-                                   ls[o_pu: o_pu + nzp + m], ls[o_pz: o_pz + nzp])
-            good = flag > 0
-        else:
-            good = _call_solver(li[j, 0], ls.ctypes.data, ls.shape[0]) > 0.0
-        for a in range(nz):
-            z[a] = ls[o_pz + a] if a < nzp else 0.0
-    else:
-        ls[int(lp[H_SUSE])] = 0.0
-        if lp[H_BACKEND] == BACKEND_DAQP:
-            flag, _it = daqp_solve(li, j, ls[o_f: o_f + nz], ls[o_low: o_low + nz + m], ls[o_up: o_up + nz + m], z)
-            good = flag > 0
-        else:
-            # (Python receives the address of the whole memory row: compiled without the reference-counting
-            # runtime, this code can hand no array to object mode)
-            good = _call_solver(li[j, 0], ls.ctypes.data, ls.shape[0]) > 0.0
-    ls[o_cnt + CNT_SOLVES] += 1.0
-    for a in range(nz):
-        if not math.isfinite(z[a]):
-            good = False
-    if good:
-        for i in range(3):
-            wk[C.W_U + i] = wk[UP + i] + z[i]
-    else:
-        ls[o_cnt + CNT_FALLBACKS] += 1.0
-        # the safe command: the previous torques, projected onto the bounds
-        for i in range(3):
-            wk[C.W_LAW + i] = ls[LO + i]
-            wk[C.W_LAW + 3 + i] = ls[HI + i]
-        project(sp, wk, UP, UP, C.W_LAW, C.W_LAW + 3, C.W_U)
-
-
-@nb.njit(cache=True, _nrt=False)
-def constrained_commit(lp, ls, cmd, wk) -> None:
-    """After the output limiter: the actuator model advances with the final command (with ``model_actuators``)."""
-    if lp[H_DESIGN] == 0.0:
-        return
-    design_advance(lp, ls, int(lp[H_ND]), int(lp[H_D]), int(lp[H_AD]), int(lp[H_BD]), int(lp[H_PHI]),
-                   int(lp[H_SACT]), int(lp[H_SACTP]), int(lp[H_SMEANS]), cmd[C.C_TM], cmd[C.C_TC], cmd[C.C_TE],
-                   cmd[C.C_ENG] != 0.0, wk, C.W_LAW)
-
-
-class ConstrainedMPCLaw(Law):
+class ConstrainedMPCLaw(ConstrainedQPDesign, Law):
     """The constrained MPC as a mode-3 law (formulation in the module docstring).
 
     Parameters
@@ -464,182 +174,12 @@ class ConstrainedMPCLaw(Law):
     """
 
     def __init__(self, batch: ScenarioBatch, solver: str | None = None, precheck: bool = True):
-        v = batch.values
-        model = ControlModel.from_batch(batch)
-        r_w = np.stack([v["controller.r_w1"], v["controller.r_w2"], v["controller.r_w3"]], axis=1)
-        N_p = int(batch["controller.N_p"])
-        N_c = int(batch["controller.N_c"])
-        self.N_p, self.N_c = N_p, N_c
-        self.design: ActuatorDesignModel | None = None
-        check_euler_design(model)
-        if batch["controller.model_actuators"]:
-            self.design = ActuatorDesignModel(batch, model)
-            A, B, Cm = self.design.augmented()
-            F, Phi = prediction_matrices(A, B, Cm, N_p, N_c)
-            Kx, Kr = unconstrained_gains(F, Phi, r_w, N_c)
-            self.matrices = MPCMatrices(self.design.A_d, self.design.B_d, self.design.xi, A, B, Cm, F, Phi, Kx, Kr,
-                                        r_w, N_p, N_c)
-        else:
-            self.matrices = mpc_matrices(model, r_w, N_p, N_c)
-        self.solver_name = solver if solver is not None else str(batch["controller.qp_solver"])
-        m = self.matrices
-        n = batch.size
-        nu = 3
-        nzu = nu * N_c
-        self.nz_u = nzu
-        PhiT = np.swapaxes(m.Phi, 1, 2)
-        Rbar = np.zeros((n, nzu, nzu))
-        idx = np.arange(nzu)
-        Rbar[:, idx, idx] = np.tile(r_w, (1, N_c))  # (29)
-        H0 = PhiT @ m.Phi + Rbar
-        Rs_bar = np.tile(np.eye(2), (N_p, 1))  # (29)
-        # the predicted set-point: R_s = Rs_bar r(k) + R_d dref, R_d = [g_1, g_1, ..., g_Np, g_Np], g_q = sum_{i<q} a^i
-        # with a of (27): the reference model's output q samples ahead at the present demand
-        self.setpoint_horizon = str(batch["controller.setpoint_horizon"])
-        predicted = self.setpoint_horizon != "held"
-        self.knows_load = bool(batch["controller.knows_load"])
-        a_ref = ReferenceModel(model).a
-        g = np.cumsum(a_ref[:, None] ** np.arange(N_p)[None, :], axis=1)  # (B, N_p)
-        R_d = np.repeat(g, 2, axis=1)[:, :, None] if predicted else np.zeros((n, 2 * N_p, 1))
-        # f = Phi'(F x - R_s), stacked as G [x; r; dref] with G = [Phi'F, -Phi'Rs_bar, -Phi'R_d]
-        G = np.concatenate([PhiT @ m.F, -(PhiT @ Rs_bar), -(PhiT @ R_d)], axis=2)
-        self.G = G
-        jmax = v["controller.jerk_max_m_s3"]
-        soft = bool(np.any(jmax > 0))
-        self.soft = soft
-        nsync = v["controller.sync_time_s"] / model.T_s_s  # samples from the mode-3 entry to the deadline
-        sync = bool(np.any(nsync > 0))
-        self.sync = sync
-        R_over_i = v["vehicle.wheel_radius_m"] / v["driveline.gear_ratio"]
-        kappa = R_over_i / model.T_s_s**2
-        nt = N_p if sync else 0  # the engine-error variables t of the deadline
-        self.nt = nt
-        nzp = nzu + (1 if soft else 0) + (2 if sync else 0)  # the paper's QP: moves and slacks
-        nz = nzp + nt
-        self.nz, self.nz_p = nz, nzp
-        # z = [dU; s (jerk); s_+, s_- (deadline); t]: the slacks' places in z
-        i_jerk, i_sync, i_t = nzu, nzu + (1 if soft else 0), nzp
-        S = np.kron(np.tril(np.ones((N_c, N_c))), np.eye(nu))  # rows l: [I .. I 0 .. 0]
-        nx = m.A.shape[1]
-
-        def with_slack(M: np.ndarray, at: int | None) -> np.ndarray:
-            out = np.zeros((n, M.shape[-2], nz))
-            out[:, :, :nzu] = M
-            if at is not None:
-                out[:, :, at] = -1.0
-            return out
-
-        rows = [with_slack(np.broadcast_to(S, (n, *S.shape)), None)]
-        if soft:
-            Jx, Jz = jerk_prediction_matrices(m)
-            Jx = kappa[:, None, None] * Jx
-            Jz = kappa[:, None, None] * Jz
-            self.Jx, self.Jz = Jx, Jz
-            rows += [with_slack(Jz, i_jerk), with_slack(-Jz, i_jerk)]
-        if sync:
-            # predicted slip w_m - w_e at k+1..k+N_p: S_x x(k) + S_z dU, from the output rows of (24)
-            self.Sx = m.F[:, 0::2, :] - m.F[:, 1::2, :]
-            self.Sz = m.Phi[:, 0::2, :] - m.Phi[:, 1::2, :]
-            dl = with_slack(self.Sz, i_sync)  # [S_z, -1, +1]: s_+ relaxes slip <= b, s_- relaxes slip >= -b
-            dl[:, :, i_sync + 1] = 1.0
-            rows += [dl]
-        self.A = np.concatenate(rows, axis=1)
-        m_rows = self.A.shape[1]
-        self.H = np.zeros((n, nz, nz))
-        self.H[:, :nzu, :nzu] = H0
-        if sync:
-            # sum_q (y_e(k+q) - r_e(k+q) - t_q)^2 in place of the engine's terms of (28): cross terms -Phi_e
-            Phi_e = m.Phi[:, 1::2, :]
-            self.H[:, i_t:, :nzu] = -Phi_e
-            self.H[:, :nzu, i_t:] = -np.swapaxes(Phi_e, 1, 2)
-            self.H[:, i_t:, i_t:] = np.eye(nt)
-        if soft:
-            self.H[:, i_jerk, i_jerk] = v["controller.jerk_slack_weight"]
-        if sync:
-            self.H[:, i_sync, i_sync] = v["controller.sync_slack_weight"]
-            self.H[:, i_sync + 1, i_sync + 1] = v["controller.sync_slack_weight"]
-        du_max = np.stack([v["controller.dT_m_max_Nm"], v["controller.dT_c_max_Nm"], v["controller.dT_e_max_Nm"]],
-                          axis=1)
-        self.lb_z = np.full((n, nz), -INF)
-        self.ub_z = np.full((n, nz), INF)
-        self.lb_z[:, :nzu] = -np.tile(du_max, (1, N_c))
-        self.ub_z[:, :nzu] = np.tile(du_max, (1, N_c))
-        self.lb_z[:, i_t:] = 0.0  # t = 0 (the paper's cost) unless the deadline frees them
-        self.ub_z[:, i_t:] = 0.0
-        if soft:
-            self.lb_z[:, i_jerk] = 0.0
-        if sync:
-            self.lb_z[:, i_sync: i_sync + 2] = 0.0
-        K_free = -np.linalg.solve(H0, G)
-        if sync:
-            # f_t = R_s,e - F_e x: the engine's rows of the set-point, less those of F x
-            G_t = np.zeros((n, nt, nx + 3))
-            G_t[:, :, :nx] = -m.F[:, 1::2, :]
-            G_t[:, :, nx + 1] = 1.0
-            G_t[:, :, nx + 2] = R_d[:, 1::2, 0]
-            G = np.concatenate([G, G_t], axis=1)
-            self.G = G
-        self.K_ref_delta = K_free[:, :3, nx + 2]
-        """First-move gain on the reference's increment ``w_ref(k+1) - w_ref(k)`` (zero with the held set-point)."""
-        low0 = np.concatenate([self.lb_z, np.full((n, m_rows), -INF)], axis=1)
-        up0 = np.concatenate([self.ub_z, np.full((n, m_rows), INF)], axis=1)
-        nd = self.design.A_d.shape[1] if self.design is not None else 2
-        blocks = [(H_GK, (2 * nzu + nt) * (nx + 3)), (H_JJ, N_p * (nx + nzu) if soft else 0),
-                  (H_SS, N_p * (nx + nzu) if sync else 0), (H_UBZ, nz),
-                  (H_LOW0, nz + m_rows), (H_UP0, nz + m_rows)]
-        if self.design is not None:
-            blocks += [(H_AD, nd * nd), (H_BD, nd * 3), (H_XI, nd), (H_APINV, nd * nd), (H_PHI, 3)]
-        off, n_p = _offsets(blocks, N_HEADER)
-        P = np.zeros((n, n_p))
-        P[:, H_NX], P[:, H_NZU], P[:, H_NZ], P[:, H_M] = nx, nzu, nz, m_rows
-        P[:, H_NP], P[:, H_NC], P[:, H_SOFT], P[:, H_PRE] = N_p, N_c, float(soft), float(precheck)
-        P[:, H_DESIGN] = float(self.design is not None)
-        P[:, H_ND] = nd
-        P[:, H_D] = self.design.d if self.design is not None else 0
-        P[:, H_JMAX] = np.where(jmax > 0, jmax, INF) if soft else 0.0
-        P[:, H_BACKEND] = BACKEND_DAQP if self.solver_name == "daqp" else BACKEND_PYTHON
-        P[:, H_SYNC] = float(sync)
-        P[:, H_NSYNC] = nsync if sync else 0.0
-        P[:, H_SDEAD] = v["supervisor.lock_tol_rad_s"]
-        P[:, H_NT] = nt
-        P[:, H_RPRED] = {"held": 0.0, "predicted": 1.0, "auto": 2.0}[self.setpoint_horizon]
-        P[:, H_KNOWS] = float(self.knows_load)
-        P[:, H_NZP] = nzp
-        for key, o in off.items():
-            P[:, key] = o
-
-        def put(key: int, a: np.ndarray) -> None:
-            a = np.asarray(a, dtype=float).reshape(n, -1)
-            P[:, off[key]: off[key] + a.shape[1]] = a
-
-        put(H_GK, np.concatenate([G, K_free], axis=1))
-        if soft:
-            put(H_JJ, np.concatenate([Jx, Jz], axis=2))
-        if sync:
-            put(H_SS, np.concatenate([self.Sx, self.Sz], axis=2))
-        put(H_UBZ, self.ub_z)
-        put(H_LOW0, low0)
-        put(H_UP0, up0)
-        if self.design is not None:
-            put(H_AD, self.design.A_d)
-            put(H_BD, self.design.B_d)
-            put(H_XI, self.design.xi)
-            put(H_APINV, self.design.A_pinv)
-            put(H_PHI, self.design.phi)
-        na = nd - 2 if self.design is not None else 0
-        mp = nzp + m_rows if nt else 0
-        soff, n_s = _offsets([(H_SF, nz), (H_SLOW, nz + m_rows), (H_SUP, nz + m_rows), (H_SLZ, 6 + nzu),
-                              (H_SACT, na), (H_SACTP, na), (H_SMEANS, 3), (H_SX, nx), (H_SZ, nz), (H_SCNT, 3),
-                              (H_SPF, nzp if nt else 0), (H_SPLOW, mp), (H_SPUP, mp), (H_SPZ, nzp if nt else 0),
-                              (H_SUSE, 1)], 0)
-        for key, o in soff.items():
-            P[:, key] = o
-        self._soff = soff
+        P, n_s = self._design_qp(batch, solver, precheck)
         super().__init__(batch, P, n_state=n_s)
         self.models_actuators = self.design is not None
         self._workspaces: DaqpWorkspaces | None = None
         self._backends: list[list[QPBackend | None] | None] = []
-        self.bounds_rows = np.zeros((n, C.N_SP))
+        self.bounds_rows = np.zeros((batch.size, C.N_SP))
         """Strategy rows holding only the actuator bounds (for :meth:`step` used on its own)."""
         pack_bounds(batch, self.bounds_rows)
         self.ls: np.ndarray | None = None

@@ -1,0 +1,250 @@
+"""The fixed data of the constrained MPC's QP for a batch: the design model, the cost, the constraint rows, the
+parameter row of the compiled step.
+
+The formulation (J, H, f, every constraint, the actuator-aware model) is in :mod:`.constrained_mpc`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..scenario import ScenarioBatch
+from .actuator_model import ActuatorDesignModel, jerk_prediction_matrices
+from .constrained_layout import (
+    BACKEND_DAQP,
+    BACKEND_PYTHON,
+    H_AD,
+    H_APINV,
+    H_BACKEND,
+    H_BD,
+    H_D,
+    H_DESIGN,
+    H_GK,
+    H_JJ,
+    H_JMAX,
+    H_KNOWS,
+    H_LOW0,
+    H_M,
+    H_NC,
+    H_ND,
+    H_NP,
+    H_NSYNC,
+    H_NT,
+    H_NX,
+    H_NZ,
+    H_NZP,
+    H_NZU,
+    H_PHI,
+    H_PRE,
+    H_RPRED,
+    H_SACT,
+    H_SACTP,
+    H_SCNT,
+    H_SDEAD,
+    H_SF,
+    H_SLOW,
+    H_SLZ,
+    H_SMEANS,
+    H_SOFT,
+    H_SPF,
+    H_SPLOW,
+    H_SPUP,
+    H_SPZ,
+    H_SS,
+    H_SUP,
+    H_SUSE,
+    H_SX,
+    H_SYNC,
+    H_SZ,
+    H_UBZ,
+    H_UP0,
+    H_XI,
+    N_HEADER,
+    offsets,
+)
+from .model import ControlModel, check_euler_design
+from .mpc import MPCMatrices, mpc_matrices, prediction_matrices, unconstrained_gains
+from .qp import INF
+from .reference import ReferenceModel
+
+__all__ = ["ConstrainedQPDesign"]
+
+
+class ConstrainedQPDesign:
+    """The QP's fixed data of :class:`~modeshift.control.constrained_mpc.ConstrainedMPCLaw` (its attributes are
+    listed there): built by :meth:`_design_qp`, which also packs the parameter row of the compiled step."""
+
+    def _design_qp(self, batch: ScenarioBatch, solver: str | None, precheck: bool) -> tuple[np.ndarray, int]:
+        """Set the QP's data of ``batch``; return the parameter rows (B, n_p) and the length of a memory row."""
+        v = batch.values
+        model = ControlModel.from_batch(batch)
+        r_w = np.stack([v["controller.r_w1"], v["controller.r_w2"], v["controller.r_w3"]], axis=1)
+        N_p = int(batch["controller.N_p"])
+        N_c = int(batch["controller.N_c"])
+        self.N_p, self.N_c = N_p, N_c
+        self.design: ActuatorDesignModel | None = None
+        check_euler_design(model)
+        if batch["controller.model_actuators"]:
+            self.design = ActuatorDesignModel(batch, model)
+            A, B, Cm = self.design.augmented()
+            F, Phi = prediction_matrices(A, B, Cm, N_p, N_c)
+            Kx, Kr = unconstrained_gains(F, Phi, r_w, N_c)
+            self.matrices = MPCMatrices(self.design.A_d, self.design.B_d, self.design.xi, A, B, Cm, F, Phi, Kx, Kr,
+                                        r_w, N_p, N_c)
+        else:
+            self.matrices = mpc_matrices(model, r_w, N_p, N_c)
+        self.solver_name = solver if solver is not None else str(batch["controller.qp_solver"])
+        m = self.matrices
+        n = batch.size
+        nu = 3
+        nzu = nu * N_c
+        self.nz_u = nzu
+        PhiT = np.swapaxes(m.Phi, 1, 2)
+        Rbar = np.zeros((n, nzu, nzu))
+        idx = np.arange(nzu)
+        Rbar[:, idx, idx] = np.tile(r_w, (1, N_c))  # (29)
+        H0 = PhiT @ m.Phi + Rbar
+        Rs_bar = np.tile(np.eye(2), (N_p, 1))  # (29)
+        # the predicted set-point: R_s = Rs_bar r(k) + R_d dref, R_d = [g_1, g_1, ..., g_Np, g_Np], g_q = sum_{i<q} a^i
+        # with a of (27): the reference model's output q samples ahead at the present demand
+        self.setpoint_horizon = str(batch["controller.setpoint_horizon"])
+        predicted = self.setpoint_horizon != "held"
+        self.knows_load = bool(batch["controller.knows_load"])
+        a_ref = ReferenceModel(model).a
+        g = np.cumsum(a_ref[:, None] ** np.arange(N_p)[None, :], axis=1)  # (B, N_p)
+        R_d = np.repeat(g, 2, axis=1)[:, :, None] if predicted else np.zeros((n, 2 * N_p, 1))
+        # f = Phi'(F x - R_s), stacked as G [x; r; dref] with G = [Phi'F, -Phi'Rs_bar, -Phi'R_d]
+        G = np.concatenate([PhiT @ m.F, -(PhiT @ Rs_bar), -(PhiT @ R_d)], axis=2)
+        self.G = G
+        jmax = v["controller.jerk_max_m_s3"]
+        soft = bool(np.any(jmax > 0))
+        self.soft = soft
+        nsync = v["controller.sync_time_s"] / model.T_s_s  # samples from the mode-3 entry to the deadline
+        sync = bool(np.any(nsync > 0))
+        self.sync = sync
+        R_over_i = v["vehicle.wheel_radius_m"] / v["driveline.gear_ratio"]
+        kappa = R_over_i / model.T_s_s**2
+        nt = N_p if sync else 0  # the engine-error variables t of the deadline
+        self.nt = nt
+        nzp = nzu + (1 if soft else 0) + (2 if sync else 0)  # the paper's QP: moves and slacks
+        nz = nzp + nt
+        self.nz, self.nz_p = nz, nzp
+        # z = [dU; s (jerk); s_+, s_- (deadline); t]: the slacks' places in z
+        i_jerk, i_sync, i_t = nzu, nzu + (1 if soft else 0), nzp
+        S = np.kron(np.tril(np.ones((N_c, N_c))), np.eye(nu))  # rows l: [I .. I 0 .. 0]
+        nx = m.A.shape[1]
+
+        def with_slack(M: np.ndarray, at: int | None) -> np.ndarray:
+            out = np.zeros((n, M.shape[-2], nz))
+            out[:, :, :nzu] = M
+            if at is not None:
+                out[:, :, at] = -1.0
+            return out
+
+        rows = [with_slack(np.broadcast_to(S, (n, *S.shape)), None)]
+        if soft:
+            Jx, Jz = jerk_prediction_matrices(m)
+            Jx = kappa[:, None, None] * Jx
+            Jz = kappa[:, None, None] * Jz
+            self.Jx, self.Jz = Jx, Jz
+            rows += [with_slack(Jz, i_jerk), with_slack(-Jz, i_jerk)]
+        if sync:
+            # predicted slip w_m - w_e at k+1..k+N_p: S_x x(k) + S_z dU, from the output rows of (24)
+            self.Sx = m.F[:, 0::2, :] - m.F[:, 1::2, :]
+            self.Sz = m.Phi[:, 0::2, :] - m.Phi[:, 1::2, :]
+            dl = with_slack(self.Sz, i_sync)  # [S_z, -1, +1]: s_+ relaxes slip <= b, s_- relaxes slip >= -b
+            dl[:, :, i_sync + 1] = 1.0
+            rows += [dl]
+        self.A = np.concatenate(rows, axis=1)
+        m_rows = self.A.shape[1]
+        self.H = np.zeros((n, nz, nz))
+        self.H[:, :nzu, :nzu] = H0
+        if sync:
+            # sum_q (y_e(k+q) - r_e(k+q) - t_q)^2 in place of the engine's terms of (28): cross terms -Phi_e
+            Phi_e = m.Phi[:, 1::2, :]
+            self.H[:, i_t:, :nzu] = -Phi_e
+            self.H[:, :nzu, i_t:] = -np.swapaxes(Phi_e, 1, 2)
+            self.H[:, i_t:, i_t:] = np.eye(nt)
+        if soft:
+            self.H[:, i_jerk, i_jerk] = v["controller.jerk_slack_weight"]
+        if sync:
+            self.H[:, i_sync, i_sync] = v["controller.sync_slack_weight"]
+            self.H[:, i_sync + 1, i_sync + 1] = v["controller.sync_slack_weight"]
+        du_max = np.stack([v["controller.dT_m_max_Nm"], v["controller.dT_c_max_Nm"], v["controller.dT_e_max_Nm"]],
+                          axis=1)
+        self.lb_z = np.full((n, nz), -INF)
+        self.ub_z = np.full((n, nz), INF)
+        self.lb_z[:, :nzu] = -np.tile(du_max, (1, N_c))
+        self.ub_z[:, :nzu] = np.tile(du_max, (1, N_c))
+        self.lb_z[:, i_t:] = 0.0  # t = 0 (the paper's cost) unless the deadline frees them
+        self.ub_z[:, i_t:] = 0.0
+        if soft:
+            self.lb_z[:, i_jerk] = 0.0
+        if sync:
+            self.lb_z[:, i_sync: i_sync + 2] = 0.0
+        K_free = -np.linalg.solve(H0, G)
+        if sync:
+            # f_t = R_s,e - F_e x: the engine's rows of the set-point, less those of F x
+            G_t = np.zeros((n, nt, nx + 3))
+            G_t[:, :, :nx] = -m.F[:, 1::2, :]
+            G_t[:, :, nx + 1] = 1.0
+            G_t[:, :, nx + 2] = R_d[:, 1::2, 0]
+            G = np.concatenate([G, G_t], axis=1)
+            self.G = G
+        self.K_ref_delta = K_free[:, :3, nx + 2]
+        """First-move gain on the reference's increment ``w_ref(k+1) - w_ref(k)`` (zero with the held set-point)."""
+        low0 = np.concatenate([self.lb_z, np.full((n, m_rows), -INF)], axis=1)
+        up0 = np.concatenate([self.ub_z, np.full((n, m_rows), INF)], axis=1)
+        nd = self.design.A_d.shape[1] if self.design is not None else 2
+        blocks = [(H_GK, (2 * nzu + nt) * (nx + 3)), (H_JJ, N_p * (nx + nzu) if soft else 0),
+                  (H_SS, N_p * (nx + nzu) if sync else 0), (H_UBZ, nz),
+                  (H_LOW0, nz + m_rows), (H_UP0, nz + m_rows)]
+        if self.design is not None:
+            blocks += [(H_AD, nd * nd), (H_BD, nd * 3), (H_XI, nd), (H_APINV, nd * nd), (H_PHI, 3)]
+        off, n_p = offsets(blocks, N_HEADER)
+        P = np.zeros((n, n_p))
+        P[:, H_NX], P[:, H_NZU], P[:, H_NZ], P[:, H_M] = nx, nzu, nz, m_rows
+        P[:, H_NP], P[:, H_NC], P[:, H_SOFT], P[:, H_PRE] = N_p, N_c, float(soft), float(precheck)
+        P[:, H_DESIGN] = float(self.design is not None)
+        P[:, H_ND] = nd
+        P[:, H_D] = self.design.d if self.design is not None else 0
+        P[:, H_JMAX] = np.where(jmax > 0, jmax, INF) if soft else 0.0
+        P[:, H_BACKEND] = BACKEND_DAQP if self.solver_name == "daqp" else BACKEND_PYTHON
+        P[:, H_SYNC] = float(sync)
+        P[:, H_NSYNC] = nsync if sync else 0.0
+        P[:, H_SDEAD] = v["supervisor.lock_tol_rad_s"]
+        P[:, H_NT] = nt
+        P[:, H_RPRED] = {"held": 0.0, "predicted": 1.0, "auto": 2.0}[self.setpoint_horizon]
+        P[:, H_KNOWS] = float(self.knows_load)
+        P[:, H_NZP] = nzp
+        for key, o in off.items():
+            P[:, key] = o
+
+        def put(key: int, a: np.ndarray) -> None:
+            a = np.asarray(a, dtype=float).reshape(n, -1)
+            P[:, off[key]: off[key] + a.shape[1]] = a
+
+        put(H_GK, np.concatenate([G, K_free], axis=1))
+        if soft:
+            put(H_JJ, np.concatenate([Jx, Jz], axis=2))
+        if sync:
+            put(H_SS, np.concatenate([self.Sx, self.Sz], axis=2))
+        put(H_UBZ, self.ub_z)
+        put(H_LOW0, low0)
+        put(H_UP0, up0)
+        if self.design is not None:
+            put(H_AD, self.design.A_d)
+            put(H_BD, self.design.B_d)
+            put(H_XI, self.design.xi)
+            put(H_APINV, self.design.A_pinv)
+            put(H_PHI, self.design.phi)
+        na = nd - 2 if self.design is not None else 0
+        mp = nzp + m_rows if nt else 0
+        soff, n_s = offsets([(H_SF, nz), (H_SLOW, nz + m_rows), (H_SUP, nz + m_rows), (H_SLZ, 6 + nzu),
+                              (H_SACT, na), (H_SACTP, na), (H_SMEANS, 3), (H_SX, nx), (H_SZ, nz), (H_SCNT, 3),
+                              (H_SPF, nzp if nt else 0), (H_SPLOW, mp), (H_SPUP, mp), (H_SPZ, nzp if nt else 0),
+                              (H_SUSE, 1)], 0)
+        for key, o in soff.items():
+            P[:, key] = o
+        self._soff = soff
+        return P, n_s

@@ -1,0 +1,58 @@
+"""The memory layout of the constrained MPC: the header of its parameter row and the offsets of its state row.
+
+Entries of the parameter row are floats; those of the header hold integers (counts and offsets).  The compiled
+step (:mod:`.constrained_kernels`) reads them, the law (:mod:`.constrained_mpc`) writes them.
+"""
+
+from __future__ import annotations
+
+__all__ = ["H_NX", "H_NZU", "H_NZ", "H_M", "H_NP", "H_NC", "H_SOFT", "H_PRE", "H_DESIGN", "H_ND", "H_D", "H_JMAX",
+           "H_BACKEND", "H_GK", "H_JJ", "H_UBZ", "H_LOW0", "H_UP0", "H_AD", "H_BD", "H_XI", "H_APINV", "H_PHI", "H_SF",
+           "H_SLOW", "H_SUP", "H_SLZ", "H_SACT", "H_SACTP", "H_SMEANS", "H_SX", "H_SZ", "H_SCNT", "H_SYNC", "H_NSYNC",
+           "H_SDEAD", "H_SS", "H_NT", "H_RPRED", "H_KNOWS", "H_NZP", "H_SPF", "H_SPLOW", "H_SPUP", "H_SPZ", "H_SUSE",
+           "N_HEADER", "CNT_SOLVES", "CNT_FALLBACKS", "CNT_SHORTCUTS", "BACKEND_DAQP", "BACKEND_PYTHON", "offsets"]
+
+# ---- header of a parameter row (counts and offsets; entries are floats holding integers) -------
+H_NX, H_NZU, H_NZ, H_M, H_NP, H_NC, H_SOFT, H_PRE, H_DESIGN, H_ND, H_D, H_JMAX, H_BACKEND = range(13)
+# offsets into the parameter row
+H_GK, H_JJ, H_UBZ, H_LOW0, H_UP0, H_AD, H_BD, H_XI, H_APINV, H_PHI = range(13, 23)
+# offsets into the state row
+H_SF, H_SLOW, H_SUP, H_SLZ, H_SACT, H_SACTP, H_SMEANS, H_SX, H_SZ, H_SCNT = range(23, 33)
+# the synchronisation deadline: on/off, samples from the mode-3 entry to it, the slip's sign deadband (rad/s), offset
+# of [S_x, S_z] in lp, number of the engine-error variables t in z (N_p with the deadline, else 0)
+H_SYNC, H_NSYNC, H_SDEAD, H_SS, H_NT = range(33, 38)
+H_RPRED = 38  # the set-point over the horizon: 0 r(k) held, 1 the reference model's prediction, 2 that where its
+# load is known or estimated (controller.setpoint_horizon = "held", "predicted", "auto")
+H_KNOWS = 39  # 1: the controller knows the road load (controller.knows_load)
+# the paper's QP without the engine-error variables t (solved while all of them are 0): its size, and the offsets
+# of its vectors f, [lb; bl], [ub; bu], z in the state row; the slot telling the Python solver which QP it solves
+H_NZP, H_SPF, H_SPLOW, H_SPUP, H_SPZ, H_SUSE = range(40, 46)
+N_HEADER = 46
+# counters in the state row (from H_SCNT)
+CNT_SOLVES, CNT_FALLBACKS, CNT_SHORTCUTS = 0, 1, 2
+
+BACKEND_DAQP = 0
+BACKEND_PYTHON = 1
+
+
+def offsets(sizes: list[tuple[int, int]], start: int) -> tuple[dict[int, int], int]:
+    """Consecutive blocks of a row: each key's offset, and the end of the last block.
+
+    Parameters
+    ----------
+    sizes : list of (int, int)
+        ``(key, size)`` of each block, in order.
+    start : int
+        Offset of the first block.
+
+    Examples
+    --------
+    >>> offsets([(7, 3), (8, 0), (9, 2)], 10)
+    ({7: 10, 8: 13, 9: 13}, 15)
+    """
+    out = {}
+    o = start
+    for key, size in sizes:
+        out[key] = o
+        o += size
+    return out, o
