@@ -6,8 +6,11 @@
   nor the command line (typer, rich);
 * no module imports the package root (``from modeshift import ...`` / ``from .. import gains``): imports
   go downward;
-* the modules form no import cycle (module-level imports; a lazy import inside a function is a use,
-  not a dependency of the module's load).
+* the modules form no import cycle, counting every import of a module (those inside functions too: a
+  lazy import hides a circle, it does not remove it); the circles still being taken apart are listed in
+  :data:`ALLOWED_CYCLE_EDGES`;
+* no module is longer than :data:`MAX_MODULE_LINES` lines, but for those listed in
+  :data:`OVERSIZE_ALLOWED` while they are rewritten.
 """
 
 from __future__ import annotations
@@ -17,6 +20,25 @@ from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "modeshift"
 FLOORS = {"signals", "physics", "errors", "scenario"}
+MAX_MODULE_LINES = 500
+
+# Imports that close a circle, allowed only until the modules concerned are rewritten (module -> module it
+# imports).  Do not add to this list: break the circle instead (move the shared piece to a lower module).
+ALLOWED_CYCLE_EDGES = {
+    # plant/layout.py imports phi_fill from plant/kernels.py inside a function, and kernels.py imports the
+    # layout at module level
+    ("modeshift.plant.layout", "modeshift.plant.kernels"),
+}
+
+# Modules over MAX_MODULE_LINES, allowed only while they are being rewritten (path below src/modeshift).
+# Do not add to this list: split the module into modules with one job each instead.
+OVERSIZE_ALLOWED = {
+    "export/codegen.py",
+    "export/fmu.py",
+    "export/claws.py",
+    "control/daqp_native.py",
+    "scenario/fields.py",
+}
 
 
 def _module_name(path: Path) -> str:
@@ -89,17 +111,30 @@ def test_no_module_imports_the_package_root():
             assert imp != "modeshift", f"{mod} imports the package root"
 
 
-def test_no_import_cycles():
+def _import_graph() -> dict[str, set[str]]:
+    """Module -> the modules it imports anywhere in its text (an imported name resolves to its module)."""
     graph = {}
     for mod, path in MODULES.items():
         deps = set()
-        for imp in _imports(path, top_level_only=True):
+        for imp in _imports(path, top_level_only=False):
             # an import of a name from a package resolves to the package module
             while imp and imp not in MODULES:
                 imp = imp.rsplit(".", 1)[0] if "." in imp else ""
             if imp and imp != mod and not mod.startswith(imp + "."):  # a module may import its own package
-                deps.add(imp)
+                if (mod, imp) not in ALLOWED_CYCLE_EDGES:
+                    deps.add(imp)
         graph[mod] = deps
+    return graph
+
+
+def test_imports_inside_functions_are_read():
+    graph = _import_graph()
+    # sweep/rows.py imports the drive-cycle runner only inside functions: the graph must hold it
+    assert "modeshift.cycle" in graph["modeshift.sweep.rows"]
+
+
+def test_no_import_cycles():
+    graph = _import_graph()
     state: dict[str, int] = {}
     stack: list[str] = []
 
@@ -118,3 +153,13 @@ def test_no_import_cycles():
     for m in graph:
         if m not in state:
             visit(m)
+
+
+def test_no_module_is_oversize():
+    long = []
+    for path in sorted(SRC.rglob("*.py")):
+        rel = path.relative_to(SRC).as_posix()
+        n = len(path.read_text(encoding="utf-8").splitlines())
+        if n > MAX_MODULE_LINES and rel not in OVERSIZE_ALLOWED:
+            long.append(f"{rel}: {n} lines")
+    assert not long, f"modules over {MAX_MODULE_LINES} lines (split them): " + "; ".join(long)
