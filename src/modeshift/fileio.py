@@ -24,6 +24,7 @@ import io
 import os
 import secrets
 import stat
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -88,6 +89,20 @@ def _nearest_parent(p: Path, option: str, allowed: str) -> None:
         return
 
 
+def _stat_if_there(p: Path, option: str, allowed: str,
+                   stat_of: Callable[[Path], os.stat_result]) -> os.stat_result | None:
+    """``stat_of(p)`` (``os.stat`` or ``os.lstat``), or None where ``p`` does not exist yet; either way a parent
+    that is not a folder is refused (one line)."""
+    try:
+        return stat_of(p)
+    except FileNotFoundError:
+        _nearest_parent(p, option, allowed)
+        return None
+    except NotADirectoryError:
+        _nearest_parent(p, option, allowed)
+        raise InputError(f"{option} {p}: a parent is not a folder; allowed: {allowed}", field=option) from None
+
+
 def check_output_file(path: Any, option: str, *, max_bytes: int | None = None) -> Path:
     """Check a file that a command will write, before any work; return it as a Path.
 
@@ -110,14 +125,9 @@ def check_output_file(path: Any, option: str, *, max_bytes: int | None = None) -
     """
     allowed = "a new file or an existing regular file" + (f" of at most {max_bytes} bytes" if max_bytes else "")
     p = _empty(path, option, allowed)
-    try:
-        st = os.lstat(p)
-    except FileNotFoundError:
-        _nearest_parent(p, option, allowed)
+    st = _stat_if_there(p, option, allowed, os.lstat)
+    if st is None:
         return p
-    except NotADirectoryError:
-        _nearest_parent(p, option, allowed)
-        raise InputError(f"{option} {p}: a parent is not a folder; allowed: {allowed}", field=option) from None
     if not stat.S_ISREG(st.st_mode):
         raise InputError(f"{option} {p}: is {describe_mode(st.st_mode)}; allowed: {allowed}", field=option)
     if max_bytes is not None and st.st_size > max_bytes:
@@ -144,14 +154,9 @@ def check_output_dir(path: Any, option: str) -> Path:
     """
     allowed = "a folder (created if missing)"
     p = _empty(path, option, allowed + "; use . for the current folder")
-    try:
-        st = os.stat(p)
-    except FileNotFoundError:
-        _nearest_parent(p, option, allowed)
+    st = _stat_if_there(p, option, allowed, os.stat)
+    if st is None:
         return p
-    except NotADirectoryError:
-        _nearest_parent(p, option, allowed)
-        raise InputError(f"{option} {p}: a parent is not a folder; allowed: {allowed}", field=option) from None
     if not stat.S_ISDIR(st.st_mode):
         raise InputError(f"{option} {p}: exists and is {describe_mode(st.st_mode)}, not a folder; allowed: "
                          f"{allowed}", field=option)

@@ -9,59 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..scenario import ScenarioBatch
+from . import constrained_layout as K
 from .actuator_model import ActuatorDesignModel, jerk_prediction_matrices
-from .constrained_layout import (
-    BACKEND_DAQP,
-    BACKEND_PYTHON,
-    H_AD,
-    H_APINV,
-    H_BACKEND,
-    H_BD,
-    H_D,
-    H_DESIGN,
-    H_GK,
-    H_JJ,
-    H_JMAX,
-    H_KNOWS,
-    H_LOW0,
-    H_M,
-    H_NC,
-    H_ND,
-    H_NP,
-    H_NSYNC,
-    H_NT,
-    H_NX,
-    H_NZ,
-    H_NZP,
-    H_NZU,
-    H_PHI,
-    H_PRE,
-    H_RPRED,
-    H_SACT,
-    H_SACTP,
-    H_SCNT,
-    H_SDEAD,
-    H_SF,
-    H_SLOW,
-    H_SLZ,
-    H_SMEANS,
-    H_SOFT,
-    H_SPF,
-    H_SPLOW,
-    H_SPUP,
-    H_SPZ,
-    H_SS,
-    H_SUP,
-    H_SUSE,
-    H_SX,
-    H_SYNC,
-    H_SZ,
-    H_UBZ,
-    H_UP0,
-    H_XI,
-    N_HEADER,
-    offsets,
-)
 from .model import ControlModel, check_euler_design
 from .mpc import MPCMatrices, mpc_matrices, prediction_matrices, unconstrained_gains
 from .qp import INF
@@ -196,27 +145,27 @@ class ConstrainedQPDesign:
         low0 = np.concatenate([self.lb_z, np.full((n, m_rows), -INF)], axis=1)
         up0 = np.concatenate([self.ub_z, np.full((n, m_rows), INF)], axis=1)
         nd = self.design.A_d.shape[1] if self.design is not None else 2
-        blocks = [(H_GK, (2 * nzu + nt) * (nx + 3)), (H_JJ, N_p * (nx + nzu) if soft else 0),
-                  (H_SS, N_p * (nx + nzu) if sync else 0), (H_UBZ, nz),
-                  (H_LOW0, nz + m_rows), (H_UP0, nz + m_rows)]
+        blocks = [(K.H_GK, (2 * nzu + nt) * (nx + 3)), (K.H_JJ, N_p * (nx + nzu) if soft else 0),
+                  (K.H_SS, N_p * (nx + nzu) if sync else 0), (K.H_UBZ, nz),
+                  (K.H_LOW0, nz + m_rows), (K.H_UP0, nz + m_rows)]
         if self.design is not None:
-            blocks += [(H_AD, nd * nd), (H_BD, nd * 3), (H_XI, nd), (H_APINV, nd * nd), (H_PHI, 3)]
-        off, n_p = offsets(blocks, N_HEADER)
+            blocks += [(K.H_AD, nd * nd), (K.H_BD, nd * 3), (K.H_XI, nd), (K.H_APINV, nd * nd), (K.H_PHI, 3)]
+        off, n_p = K.offsets(blocks, K.N_HEADER)
         P = np.zeros((n, n_p))
-        P[:, H_NX], P[:, H_NZU], P[:, H_NZ], P[:, H_M] = nx, nzu, nz, m_rows
-        P[:, H_NP], P[:, H_NC], P[:, H_SOFT], P[:, H_PRE] = N_p, N_c, float(soft), float(precheck)
-        P[:, H_DESIGN] = float(self.design is not None)
-        P[:, H_ND] = nd
-        P[:, H_D] = self.design.d if self.design is not None else 0
-        P[:, H_JMAX] = np.where(jmax > 0, jmax, INF) if soft else 0.0
-        P[:, H_BACKEND] = BACKEND_DAQP if self.solver_name == "daqp" else BACKEND_PYTHON
-        P[:, H_SYNC] = float(sync)
-        P[:, H_NSYNC] = nsync if sync else 0.0
-        P[:, H_SDEAD] = v["supervisor.lock_tol_rad_s"]
-        P[:, H_NT] = nt
-        P[:, H_RPRED] = {"held": 0.0, "predicted": 1.0, "auto": 2.0}[self.setpoint_horizon]
-        P[:, H_KNOWS] = float(self.knows_load)
-        P[:, H_NZP] = nzp
+        P[:, K.H_NX], P[:, K.H_NZU], P[:, K.H_NZ], P[:, K.H_M] = nx, nzu, nz, m_rows
+        P[:, K.H_NP], P[:, K.H_NC], P[:, K.H_SOFT], P[:, K.H_PRE] = N_p, N_c, float(soft), float(precheck)
+        P[:, K.H_DESIGN] = float(self.design is not None)
+        P[:, K.H_ND] = nd
+        P[:, K.H_D] = self.design.d if self.design is not None else 0
+        P[:, K.H_JMAX] = np.where(jmax > 0, jmax, INF) if soft else 0.0
+        P[:, K.H_BACKEND] = K.BACKEND_DAQP if self.solver_name == "daqp" else K.BACKEND_PYTHON
+        P[:, K.H_SYNC] = float(sync)
+        P[:, K.H_NSYNC] = nsync if sync else 0.0
+        P[:, K.H_SDEAD] = v["supervisor.lock_tol_rad_s"]
+        P[:, K.H_NT] = nt
+        P[:, K.H_RPRED] = {"held": 0.0, "predicted": 1.0, "auto": 2.0}[self.setpoint_horizon]
+        P[:, K.H_KNOWS] = float(self.knows_load)
+        P[:, K.H_NZP] = nzp
         for key, o in off.items():
             P[:, key] = o
 
@@ -224,26 +173,26 @@ class ConstrainedQPDesign:
             a = np.asarray(a, dtype=float).reshape(n, -1)
             P[:, off[key]: off[key] + a.shape[1]] = a
 
-        put(H_GK, np.concatenate([G, K_free], axis=1))
+        put(K.H_GK, np.concatenate([G, K_free], axis=1))
         if soft:
-            put(H_JJ, np.concatenate([Jx, Jz], axis=2))
+            put(K.H_JJ, np.concatenate([Jx, Jz], axis=2))
         if sync:
-            put(H_SS, np.concatenate([self.Sx, self.Sz], axis=2))
-        put(H_UBZ, self.ub_z)
-        put(H_LOW0, low0)
-        put(H_UP0, up0)
+            put(K.H_SS, np.concatenate([self.Sx, self.Sz], axis=2))
+        put(K.H_UBZ, self.ub_z)
+        put(K.H_LOW0, low0)
+        put(K.H_UP0, up0)
         if self.design is not None:
-            put(H_AD, self.design.A_d)
-            put(H_BD, self.design.B_d)
-            put(H_XI, self.design.xi)
-            put(H_APINV, self.design.A_pinv)
-            put(H_PHI, self.design.phi)
+            put(K.H_AD, self.design.A_d)
+            put(K.H_BD, self.design.B_d)
+            put(K.H_XI, self.design.xi)
+            put(K.H_APINV, self.design.A_pinv)
+            put(K.H_PHI, self.design.phi)
         na = nd - 2 if self.design is not None else 0
         mp = nzp + m_rows if nt else 0
-        soff, n_s = offsets([(H_SF, nz), (H_SLOW, nz + m_rows), (H_SUP, nz + m_rows), (H_SLZ, 6 + nzu),
-                              (H_SACT, na), (H_SACTP, na), (H_SMEANS, 3), (H_SX, nx), (H_SZ, nz), (H_SCNT, 3),
-                              (H_SPF, nzp if nt else 0), (H_SPLOW, mp), (H_SPUP, mp), (H_SPZ, nzp if nt else 0),
-                              (H_SUSE, 1)], 0)
+        soff, n_s = K.offsets([(K.H_SF, nz), (K.H_SLOW, nz + m_rows), (K.H_SUP, nz + m_rows),
+                               (K.H_SLZ, 6 + nzu), (K.H_SACT, na), (K.H_SACTP, na), (K.H_SMEANS, 3),
+                               (K.H_SX, nx), (K.H_SZ, nz), (K.H_SCNT, 3), (K.H_SPF, nzp if nt else 0),
+                               (K.H_SPLOW, mp), (K.H_SPUP, mp), (K.H_SPZ, nzp if nt else 0), (K.H_SUSE, 1)], 0)
         for key, o in soff.items():
             P[:, key] = o
         self._soff = soff

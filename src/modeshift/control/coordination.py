@@ -34,8 +34,8 @@ from .model import ControlModel
 
 __all__ = ["P_JM", "P_JE", "P_BM", "P_BE", "P_LOAD", "P_TS", "P_CAP", "P_CE", "P_CPHI", "P_DEAD", "N_COMMON",
            "L_CALLED", "L_CLAG", "L_CAPCMD", "N_LS_COMMON", "pack_common", "clutch_signed", "clutch_mean",
-           "clutch_commit", "motor_accel", "reference_next_speed", "demand_tracking_motor", "saturate",
-           "discrete_poles", "actuators_lag", "CROSSING_MARGIN_RAD_S"]
+           "clutch_commit", "clutch_only_commit", "motor_accel", "reference_next_speed", "demand_tracking_motor",
+           "saturate", "discrete_poles", "actuators_lag", "CROSSING_MARGIN_RAD_S"]
 
 CROSSING_MARGIN_RAD_S = 0.01
 """Slip beyond zero that ``smc`` and ``lurch-free`` aim at, so that the slip crosses zero and the clutch
@@ -166,6 +166,13 @@ def clutch_mean(lp, ls, capacity: float) -> float:
 def clutch_commit(lp, ls, T_c_final: float) -> None:
     """Advance the clutch actuator model with the final command (its magnitude is the capacity)."""
     ls[L_CLAG] = lp[P_CE] * ls[L_CLAG] + (1.0 - lp[P_CE]) * abs(T_c_final)
+
+
+@nb.njit(cache=True, _nrt=False)
+def clutch_only_commit(lp, ls, cmd) -> None:
+    """Book the final command of a law whose only memory past its step is the clutch actuator model."""
+    ls[L_CALLED] = 0.0
+    clutch_commit(lp, ls, cmd[C.C_TC])
 
 
 @nb.njit(cache=True, inline="always")

@@ -174,22 +174,32 @@ class QPBackend(Protocol):
 
 
 class _StackedBackend:
-    """Shared part of the backends: :meth:`solve` stacks the bounds for ``solve_stacked``."""
+    """Shared part of the backends: the check that the solver is set up, and :meth:`solve`, which stacks the
+    bounds for :meth:`solve_stacked`."""
 
     def _is_set_up(self) -> bool:
         raise NotImplementedError
 
     def solve_stacked(self, f: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
-        """Solve with stacked bounds (implemented by each backend).
+        """One solve with stacked bounds ``lower = [lb; bl]``, ``upper = [ub; bu]``.
 
         Parameters
         ----------
         f : ndarray
             Linear cost.
-        lower, upper : ndarray
-            Stacked bounds ``[lb; bl]`` and ``[ub; bu]``.
+        lower, upper : ndarray, shape (n + m,)
+            Stacked lower and upper bounds.
+
+        Returns
+        -------
+        QPResult
         """
-        raise NotImplementedError
+        if not self._is_set_up():
+            raise RuntimeError("setup() first")
+        return self._solve_stacked(f, lower, upper)
+
+    def _solve_stacked(self, f: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
+        raise NotImplementedError  # each backend's solve, once set up
 
     def solve(self, f: np.ndarray, lb: np.ndarray, ub: np.ndarray, bl: np.ndarray, bu: np.ndarray) -> QPResult:
         """One solve with the set-up ``H`` and ``A``, warm-started from the previous solve.
@@ -207,8 +217,6 @@ class _StackedBackend:
         -------
         QPResult
         """
-        if not self._is_set_up():
-            raise RuntimeError("setup() first")
         return self.solve_stacked(f, np.concatenate([lb, bl]), np.concatenate([ub, bu]))
 
 
@@ -253,22 +261,7 @@ class DaqpBackend(_StackedBackend):
         if self._settings:
             self._model.settings = dict(self._settings)
 
-    def solve_stacked(self, f: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
-        """One solve with stacked bounds ``lower = [lb; bl]``, ``upper = [ub; bu]``.
-
-        Parameters
-        ----------
-        f : ndarray
-            Linear cost.
-        lower, upper : ndarray, shape (n + m,)
-            Stacked lower and upper bounds.
-
-        Returns
-        -------
-        QPResult
-        """
-        if self._model is None:
-            raise RuntimeError("setup() first")
+    def _solve_stacked(self, f: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
         self._model.update(f=f, bupper=upper, blower=lower, sense=self._sense)
         z, _fval, flag, info = self._model.solve()
         ok = flag > 0
@@ -318,22 +311,7 @@ class OsqpBackend(_StackedBackend):
         lo, up = osqp_bounds(np.concatenate([qp.lb, qp.bl]), np.concatenate([qp.ub, qp.bu]))
         self._solver.setup(P, np.asarray(qp.f, float), Aall, lo, up, **self._settings)
 
-    def solve_stacked(self, f: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
-        """One solve with stacked bounds ``lower = [lb; bl]``, ``upper = [ub; bu]``.
-
-        Parameters
-        ----------
-        f : ndarray
-            Linear cost.
-        lower, upper : ndarray, shape (n + m,)
-            Stacked lower and upper bounds.
-
-        Returns
-        -------
-        QPResult
-        """
-        if self._solver is None:
-            raise RuntimeError("setup() first")
+    def _solve_stacked(self, f: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
         lo, up = osqp_bounds(lower, upper)
         self._solver.update(q=f, l=lo, u=up)
         res = self._solver.solve(raise_error=False)

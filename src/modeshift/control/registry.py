@@ -73,16 +73,19 @@ class StrategySpec:
     tunable: tuple[str, ...] = ()
 
 
+_MPC_WEIGHTS = ("controller.r_w1", "controller.r_w2", "controller.r_w3")
+"""The fair tuning's gains of the MPCs on the paper's cost: its weights (29)."""
+
 STRATEGY_SPECS: dict[str, StrategySpec] = {
     "baseline": StrategySpec(BaselineLaw, LAW_BASELINE, summary="the paper's conventional method, eq. (32)"),
     "paper-mpc": StrategySpec(PaperMPCLaw, LAW_PAPER_MPC, summary="the paper's unconstrained MPC, eqs. (7)-(30)",
-                              tunable=("controller.r_w1", "controller.r_w2", "controller.r_w3")),
+                              tunable=_MPC_WEIGHTS),
     "constrained-mpc": StrategySpec(ConstrainedMPCLaw, LAW_CONSTRAINED_MPC, limiter=True,
                                     summary="the paper's MPC with actuator bounds, a QP each sample (DAQP)",
-                                    tunable=("controller.r_w1", "controller.r_w2", "controller.r_w3")),
+                                    tunable=_MPC_WEIGHTS),
     "offset-free-mpc": StrategySpec(ConstrainedMPCLaw, LAW_CONSTRAINED_MPC, limiter=True, estimator=True,
                                     summary="constrained MPC with a Kalman disturbance observer",
-                                    tunable=("controller.r_w1", "controller.r_w2", "controller.r_w3")),
+                                    tunable=_MPC_WEIGHTS),
     # the literature's rival strategies (docs/benchmark.md), each with the output limiter
     "sync-compensation": StrategySpec(
         SyncCompensationLaw, LAW_SYNC, limiter=True,

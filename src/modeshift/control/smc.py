@@ -71,11 +71,8 @@ def smc_step(lp, ls, wk, Td: float) -> None:
     K.command(ls, wk, T_m, cap, eps, T_e)
 
 
-@nb.njit(cache=True, _nrt=False)
-def smc_commit(lp, ls, cmd) -> None:
-    """Book the final command (the clutch actuator model)."""
-    ls[K.L_CALLED] = 0.0
-    K.clutch_commit(lp, ls, cmd[C.C_TC])
+smc_commit = K.clutch_only_commit
+"""Book the final command (the clutch actuator model)."""
 
 
 class SMCLaw(Law):

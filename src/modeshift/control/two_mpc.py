@@ -126,11 +126,8 @@ def two_mpc_step(lp, ls, wk) -> None:
     wk[C.W_U + 2] = wk[C.W_UPREV + 2] + du_e
 
 
-@nb.njit(cache=True, _nrt=False)
-def two_mpc_commit(lp, ls, cmd) -> None:
-    """Book the final command (the clutch actuator model; the MPCs keep no other memory)."""
-    ls[K.L_CALLED] = 0.0
-    K.clutch_commit(lp, ls, cmd[C.C_TC])
+two_mpc_commit = K.clutch_only_commit
+"""Book the final command (the clutch actuator model; the MPCs keep no other memory)."""
 
 
 class TwoMPCLaw(Law):

@@ -215,6 +215,12 @@ def parse_toml_bytes(raw: bytes, origin: str, what: str) -> dict[str, Any]:
         raise ScenarioError(f"{what}: {origin} is not valid TOML here: nested too deeply", field=what) from None
 
 
+def _expect(val: Any, kind: type, key: str, origin: str, allowed: str) -> None:
+    """Refuse a value of the wrong type, one line naming ``key``, the file and what is allowed."""
+    if not isinstance(val, kind):
+        raise ScenarioError(f"{key}: got {show_value(val)} (in {origin}); allowed: {allowed}", field=key)
+
+
 def _flatten_toml(data: Mapping[str, Any], origin: str) -> tuple[dict[str, Any], dict[str, str], Any, Any]:
     flat: dict[str, Any] = {}
     prov: dict[str, str] = {}
@@ -224,19 +230,13 @@ def _flatten_toml(data: Mapping[str, Any], origin: str) -> tuple[dict[str, Any],
             name = val
             continue
         if top == "extends":
-            if not isinstance(val, str):
-                raise ScenarioError(f"extends: got {show_value(val)} (in {origin}); allowed: a shipped scenario name "
-                                    "or the path of a TOML file, as a string", field="extends")
+            _expect(val, str, "extends", origin, "a shipped scenario name or the path of a TOML file, as a string")
             extends = val
             continue
         if top == "provenance":
-            if not isinstance(val, dict):
-                raise ScenarioError(f"provenance: got {show_value(val)} (in {origin}); allowed: a table of "
-                                    'dotted name = "source: reason"', field="provenance")
+            _expect(val, dict, "provenance", origin, 'a table of dotted name = "source: reason"')
             for k, v in val.items():
-                if not isinstance(v, str):
-                    raise ScenarioError(f"provenance.{k}: got {show_value(v)} (in {origin}); allowed: a string "
-                                        '"source: reason"', field=f"provenance.{k}")
+                _expect(v, str, f"provenance.{k}", origin, 'a string "source: reason"')
             prov.update(val)
             continue
         if top not in SECTIONS:
@@ -244,9 +244,7 @@ def _flatten_toml(data: Mapping[str, Any], origin: str) -> tuple[dict[str, Any],
                 f"{top}: unknown section ({origin}); allowed: name, extends, provenance, " + ", ".join(SECTIONS),
                 field=top,
             )
-        if not isinstance(val, dict):
-            raise ScenarioError(f"{top}: got {show_value(val)} (in {origin}); allowed: a table [{top}] of values",
-                                field=top)
+        _expect(val, dict, top, origin, f"a table [{top}] of values")
         for k, v in val.items():
             key = f"{top}.{k}"
             if key not in SPECS:

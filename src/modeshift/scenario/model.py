@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import operator
 import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -270,29 +271,27 @@ class CrossCheck:
                 f"({show_value(flat[self.other])}); {self.why}")
 
 
+_FAILS = {">=": operator.lt, "<=": operator.gt, "<": operator.ge}
+"""A rule's comparison, by the words of the rule: the comparison of the values that breaks it."""
+
+
+def _cross(key: str, op: str, other: str, why: str) -> CrossCheck:
+    """The rule ``key op other`` (``>=``, ``<=`` or ``<``), with its reason."""
+    fails = _FAILS[op]
+    return CrossCheck(key, other, f"{op} {other}", why, lambda f: fails(f[key], f[other]))
+
+
 CROSS_CHECKS: tuple[CrossCheck, ...] = (
-    CrossCheck("clutch.mu_l", "clutch.mu_s", ">= clutch.mu_s", "static friction is at least the kinetic one",
-               lambda f: f["clutch.mu_l"] < f["clutch.mu_s"]),
-    CrossCheck("driver.T_dem0_Nm", "driver.T_dem_max_Nm", "<= driver.T_dem_max_Nm",
-               "the demand is capped at T_dem_max_Nm, so a larger start value would not be used",
-               lambda f: f["driver.T_dem0_Nm"] > f["driver.T_dem_max_Nm"]),
-    CrossCheck("supervisor.lock_tol_rad_s", "supervisor.epsilon_rad_s", "< supervisor.epsilon_rad_s",
-               "else the clutch counts as locked as soon as mode 3 starts",
-               lambda f: f["supervisor.lock_tol_rad_s"] >= f["supervisor.epsilon_rad_s"]),
-    CrossCheck("actuators.stall_rpm", "engine.idle_rpm", "< engine.idle_rpm",
-               "else an idling engine counts as stalled",
-               lambda f: f["actuators.stall_rpm"] >= f["engine.idle_rpm"]),
-    CrossCheck("engine.firing_rpm", "engine.idle_rpm", "<= engine.idle_rpm",
-               "the cranked engine fires before it reaches idle",
-               lambda f: f["engine.firing_rpm"] > f["engine.idle_rpm"]),
-    CrossCheck("cycle.hybrid_off_kmh", "cycle.hybrid_on_kmh", "< cycle.hybrid_on_kmh",
-               "the hysteresis of the energy manager's speed rule",
-               lambda f: f["cycle.hybrid_off_kmh"] >= f["cycle.hybrid_on_kmh"]),
-    CrossCheck("cycle.hybrid_off_Nm", "cycle.hybrid_on_Nm", "< cycle.hybrid_on_Nm",
-               "the hysteresis of the energy manager's demand rule",
-               lambda f: f["cycle.hybrid_off_Nm"] >= f["cycle.hybrid_on_Nm"]),
-    CrossCheck("cycle.soc_min", "cycle.soc_max", "< cycle.soc_max", "the battery's window",
-               lambda f: f["cycle.soc_min"] >= f["cycle.soc_max"]),
+    _cross("clutch.mu_l", ">=", "clutch.mu_s", "static friction is at least the kinetic one"),
+    _cross("driver.T_dem0_Nm", "<=", "driver.T_dem_max_Nm",
+           "the demand is capped at T_dem_max_Nm, so a larger start value would not be used"),
+    _cross("supervisor.lock_tol_rad_s", "<", "supervisor.epsilon_rad_s",
+           "else the clutch counts as locked as soon as mode 3 starts"),
+    _cross("actuators.stall_rpm", "<", "engine.idle_rpm", "else an idling engine counts as stalled"),
+    _cross("engine.firing_rpm", "<=", "engine.idle_rpm", "the cranked engine fires before it reaches idle"),
+    _cross("cycle.hybrid_off_kmh", "<", "cycle.hybrid_on_kmh", "the hysteresis of the energy manager's speed rule"),
+    _cross("cycle.hybrid_off_Nm", "<", "cycle.hybrid_on_Nm", "the hysteresis of the energy manager's demand rule"),
+    _cross("cycle.soc_min", "<", "cycle.soc_max", "the battery's window"),
 )
 """Rules between numeric values that may vary inside a batch (checked row by row by ScenarioBatch.broadcast)."""
 
