@@ -97,6 +97,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..scenario import ScenarioBatch
+from . import constrained_layout as _layout
 from . import layout as C
 from .constrained_design import ConstrainedQPDesign
 from .constrained_kernels import (
@@ -107,23 +108,19 @@ from .constrained_kernels import (
     constrained_reset,
     constrained_step,
 )
+from .constrained_layout import *  # noqa: F403 - every name of the layout stays importable from here
 from .constrained_layout import (
     CNT_FALLBACKS,
     CNT_SHORTCUTS,
     CNT_SOLVES,
-    H_BACKEND,
-    H_DESIGN,
     H_JMAX,
-    H_LOW0,
     H_ND,
     H_NX,
     H_PRE,
     H_SACT,
-    H_SACTP,
     H_SCNT,
     H_SF,
     H_SLOW,
-    H_SMEANS,
     H_SPF,
     H_SPLOW,
     H_SPUP,
@@ -132,7 +129,6 @@ from .constrained_layout import (
     H_SUSE,
     H_SX,
     H_SZ,
-    H_UP0,
 )
 from .daqp_native import DaqpWorkspaces
 from .law import Law
@@ -140,8 +136,7 @@ from .limiter import pack_bounds
 from .qp import INF, DenseQP, QPBackend, make_backend
 
 __all__ = ["ConstrainedMPCLaw", "constrained_step", "constrained_commit", "constrained_reset",
-           # the memory layout (:mod:`.constrained_layout`), read here by the exporters and tests
-           "H_BACKEND", "H_DESIGN", "H_LOW0", "H_SACTP", "H_SMEANS", "H_UP0"]
+           *_layout.__all__]  # the memory layout's names, read from here by the exporters and tests
 
 
 class ConstrainedMPCLaw(ConstrainedQPDesign, Law):
