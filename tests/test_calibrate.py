@@ -10,6 +10,7 @@ from typer.testing import CliRunner
 from modeshift import load_scenario, simulate
 from modeshift.calibrate import FreeParameter, Target, calibrate, load_targets, parse_free
 from modeshift.cli import app
+from modeshift.metrics import METRIC_KEYS
 from modeshift.paper import TABLE1
 from modeshift.scenario import ScenarioError
 
@@ -97,3 +98,17 @@ def test_bad_targets_exit_2(tmp_path: Path) -> None:
     tf.write_text("[paper-mpc]\nlock_tim = 0.9\n")
     r = CliRunner().invoke(app, ["calibrate", "--targets", str(tf), "--free", "driver.T_dem0_Nm=30:70"])
     assert r.exit_code == 2 and "lock_tim" in r.output
+
+
+@pytest.mark.parametrize(("text", "where"), [
+    ("[paper-mpc]\nlock_s = 1.0\n", f"paper-mpc.lock_s: unknown metric; allowed: {', '.join(METRIC_KEYS)}"),
+    ("[scale]\nlock_s = 1.0\n[paper-mpc]\nlock_time_s = 1.0\n",
+     f"scale.lock_s: unknown metric; allowed: {', '.join(METRIC_KEYS)}"),
+    ("paper-mpc = 3\n", "paper-mpc: must be a table of metric = value"),
+])
+def test_a_targets_table_names_the_metric_it_does_not_know(tmp_path: Path, text: str, where: str) -> None:
+    p = tmp_path / "t.toml"
+    p.write_text(text)
+    with pytest.raises(ScenarioError) as ei:
+        load_targets(p)
+    assert str(ei.value) == f"--targets {p}: {where}"

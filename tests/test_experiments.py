@@ -118,6 +118,8 @@ BAD = [
     ('[vary]\n"road.f_r" = "a lot"\n', "non-empty list of numbers"),
     ('scenario = "no-such-scenario"\n', "no-such-scenario"),
     ("name = [\n", "not valid TOML"),
+    ('[paper]\npaper-mpc = 3\n', "paper.paper-mpc: must be a table of metric = value"),
+    ('[paper.paper-mpc]\nlock_s = 1.0\n', "paper.paper-mpc.lock_s: unknown metric; allowed: " + ", ".join(METRIC_KEYS)),
 ]
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from ..metrics import METRIC_KEYS
+from ..metrics.tables import check_metric_key, check_metric_table
 from ..paper import TABLE1
 from ..scenario import ScenarioError
 
@@ -103,8 +104,7 @@ def load_targets(
         if not isinstance(scales, dict):
             raise ScenarioError(f"--targets {origin}: scale: must be a table of metric = positive number")
     for k, v in scales.items():
-        if k not in METRIC_KEYS:
-            raise ScenarioError(f"--targets {origin}: scale.{k}: unknown metric; allowed: {', '.join(METRIC_KEYS)}")
+        check_metric_key(k, f"--targets {origin}: scale")
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0 or not math.isfinite(v):
             raise ScenarioError(f"--targets {origin}: scale.{k}: got {v!r}; allowed: a positive number")
     ign = set(ignore)
@@ -125,13 +125,11 @@ def load_targets(
             raise ScenarioError(
                 f"--targets {origin}: {c!r}: unknown controller; allowed: {', '.join(STRATEGIES)}, scale"
             )
-        if not isinstance(metrics, dict):
-            raise ScenarioError(f"--targets {origin}: {c}: must be a table of metric = value")
+        check_metric_table(metrics, f"--targets {origin}: {c}")
         if controllers and c not in controllers:
             continue
         for k, v in metrics.items():
-            if k not in METRIC_KEYS:
-                raise ScenarioError(f"--targets {origin}: {c}.{k}: unknown metric; allowed: {', '.join(METRIC_KEYS)}")
+            check_metric_key(k, f"--targets {origin}: {c}")
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ScenarioError(f"--targets {origin}: {c}.{k}: got {v!r}; allowed: a finite number")
             if f"{c}.{k}" in ign:

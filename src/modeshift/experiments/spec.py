@@ -42,7 +42,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ..metrics import METRIC_KEYS
+from ..metrics.tables import check_metric_key, check_metric_table
 from ..scenario import Scenario, ScenarioError, field_specs, list_scenarios, load_scenario
 from ..scenario.fields import show_value
 
@@ -213,14 +213,10 @@ def _paper(raw: Any, controllers: tuple[str, ...], n: int, origin: str) -> dict[
             raise ScenarioError(
                 f"experiment {origin}: paper.{c}: not one of the controllers ({', '.join(controllers)})"
             )
-        if not isinstance(metrics, dict):
-            raise ScenarioError(f"experiment {origin}: paper.{c}: must be a table of metric = value")
+        check_metric_table(metrics, f"experiment {origin}: paper.{c}")
         out[c] = {}
         for k, v in metrics.items():
-            if k not in METRIC_KEYS:
-                raise ScenarioError(
-                    f"experiment {origin}: paper.{c}.{k}: unknown metric; allowed: {', '.join(METRIC_KEYS)}"
-                )
+            check_metric_key(k, f"experiment {origin}: paper.{c}")
             if _is_number(v):
                 out[c][k] = (float(v),) * n
             elif isinstance(v, list) and len(v) == n and all(_is_number(x) for x in v):
