@@ -30,11 +30,7 @@ ALLOWED_CYCLE_EDGES: set[tuple[str, str]] = set()
 # Modules over MAX_MODULE_LINES, allowed only while they are being rewritten (path below src/modeshift).
 # Do not add to this list: split the module into modules with one job each instead.
 OVERSIZE_ALLOWED = {
-    "export/codegen.py",
-    "export/fmu.py",
-    "export/claws.py",
     "control/daqp_native.py",
-    "scenario/fields.py",
 }
 
 

@@ -52,7 +52,22 @@ def clutch_thermal_step(T_C: float, W_J: float, h_s: float, C_J_K: float, G_W_K:
                         decay: float) -> tuple[float, float]:
     """Plate temperature after a sample with friction work ``W_J``, and the heat given to the housing (J).
 
-    ``decay`` is :func:`thermal_decay` of the same ``C``, ``G``, ``h``.
+    Parameters
+    ----------
+    T_C : float
+        Plate temperature at the start of the sample, degC.
+    W_J : float
+        Friction work of the sample (eq. (31)), J.
+    h_s : float
+        Sample time, s.
+    C_J_K : float
+        Heat capacity ``C`` of the plates, J/K.
+    G_W_K : float
+        Conductance ``G`` to the housing, W/K.
+    T_h_C : float
+        Housing temperature ``T_h``, degC.
+    decay : float
+        :func:`thermal_decay` of the same ``C``, ``G``, ``h``.
     """
     heat = native.ffi.new("double *")
     T1 = native.lib.ms_clutch_thermal_step(T_C, W_J, h_s, C_J_K, G_W_K, T_h_C, decay, heat)
@@ -60,5 +75,19 @@ def clutch_thermal_step(T_C: float, W_J: float, h_s: float, C_J_K: float, G_W_K:
 
 
 def wear_step(W_J: float, T0_C: float, T1_C: float, k_mm3_J: float, T_ref_C: float, beta_per_K: float) -> float:
-    """Facing volume worn over a sample, mm^3 (module docstring)."""
+    """Facing volume worn over a sample, mm^3 (module docstring).
+
+    Parameters
+    ----------
+    W_J : float
+        Friction work of the sample, J.
+    T0_C, T1_C : float
+        Plate temperature at the start and at the end of the sample, degC.
+    k_mm3_J : float
+        Specific wear ``k_w``, mm^3/J.
+    T_ref_C : float
+        Temperature ``T_ref`` above which the specific wear grows, degC.
+    beta_per_K : float
+        Growth ``beta`` of the specific wear per K above ``T_ref``, 1/K.
+    """
     return float(native.lib.ms_wear_step(W_J, T0_C, T1_C, k_mm3_J, T_ref_C, beta_per_K))

@@ -18,212 +18,38 @@ every field with its range in the same words as the error messages.
 The number of samples of one run, ``sim.duration_s / sim.sample_time_s``, is at
 most :data:`MAX_SAMPLES`.
 """
-
 from __future__ import annotations
 
 import dataclasses
-import math
-import numbers
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
-from ..errors import ScenarioError
+from .fields_cycle import Cycle
+from .fields_rivals import LurchFree, Mrc, Smc, Sync, TwoMpc
+from .fieldspec import (
+    _CLUTCH_RATE_S,
+    _FR,
+    _GRADE,
+    _INERTIA_SIDE,
+    _LAG,
+    _MASS,
+    _RATE,
+    _SENSOR,
+    _STD_LOAD,
+    _STD_SPEED,
+    _TORQUE,
+    _WEIGHT,
+    MAX_SAMPLES,
+    FieldSpec,
+    _f,
+    show_value,
+)
 
 __all__ = ["FieldSpec", "SECTIONS", "SPECS", "DEFAULTS", "MAX_SAMPLES", "field_specs", "known_keys_hint",
            "show_value"] + [
     "Vehicle", "Road", "Driveline", "Engine", "Clutch", "Driver", "Controller", "Supervisor", "Baseline", "Ems",
     "Actuators", "Sensors", "Sim", "Sync", "Mrc", "TwoMpc", "Smc", "LurchFree", "Cycle",
 ]
-
-MAX_SAMPLES = 1_000_000
-"""Most samples one run may have (``sim.duration_s / sim.sample_time_s``).
-
-One sample of one transition costs about 45 us and 200 bytes of trajectory
-(paper-mpc, batch of one, on a 2-core machine), so the limit bounds a single
-run to under a minute and a few hundred MB.  A mode transition lasts seconds:
-at the paper's 10 ms the limit is 2.8 hours of simulated time, at the fastest
-allowed sample time (0.1 ms) it is 100 s.
-"""
-
-
-def show_value(value: Any, limit: int = 40) -> str:
-    """``repr(value)``, shortened to about ``limit`` characters for a one-line message.
-
-    Parameters
-    ----------
-    value : object
-        The value to show.
-    limit : int
-        Longest text kept; longer reprs keep their start and say how long they were.
-
-    Examples
-    --------
-    >>> show_value(10**400)
-    '100000000000000000000000000000… (401 digits)'
-    >>> show_value(0.5)
-    '0.5'
-    """
-    text = repr(value)
-    if len(text) <= limit:
-        return text
-    if isinstance(value, int) and not isinstance(value, bool):
-        return f"{text[:30]}… ({len(text.lstrip('-'))} digits)"
-    return f"{text[:30]}… ({len(text)} characters)"
-
-
-@dataclass(frozen=True)
-class FieldSpec:
-    """Metadata of one scenario value: unit, allowed range, meaning and why the range is what it is."""
-
-    section: str
-    name: str
-    unit: str
-    doc: str
-    lo: float | None = None
-    hi: float | None = None
-    lo_open: bool = False
-    hi_open: bool = False
-    integer: bool = False
-    choices: tuple[str, ...] | None = None
-    boolean: bool = False
-    structural: bool = False
-    """Structural values (horizons, choices) must be equal across a batch."""
-    zero_off: bool = False
-    """0 is allowed besides ``[lo, hi]``: it switches the feature off."""
-    why: str = ""
-    """Why the allowed range is what it is."""
-
-    @property
-    def key(self) -> str:
-        """Dotted name, ``section.name``."""
-        return f"{self.section}.{self.name}"
-
-    @property
-    def numeric(self) -> bool:
-        """True for numbers (not choices or switches)."""
-        return self.choices is None and not self.boolean
-
-    def allowed(self) -> str:
-        """Human description of the allowed values (without the unit)."""
-        if self.choices is not None:
-            return "one of " + ", ".join(repr(c) for c in self.choices)
-        if self.boolean:
-            return "true or false"
-        kind = "an integer" if self.integer else "a finite number"
-        parts = []
-        if self.lo is not None:
-            parts.append(f"{'>' if self.lo_open else '>='} {self.lo:g}")
-        if self.hi is not None:
-            parts.append(f"{'<' if self.hi_open else '<='} {self.hi:g}")
-        text = kind + (" " + " and ".join(parts) if parts else "")
-        return ("0 (off) or " + text) if self.zero_off else text
-
-    def allowed_text(self) -> str:
-        """What the error messages say is allowed: :meth:`allowed` and, for numbers, the unit in brackets."""
-        if self.numeric and self.unit not in ("", "-"):
-            return f"{self.allowed()} [{self.unit}]"
-        return self.allowed()
-
-    def _fail(self, value: Any) -> ScenarioError:
-        return ScenarioError(f"{self.key}: got {show_value(value)}; allowed: {self.allowed_text()}", field=self.key)
-
-    def check(self, value: Any) -> Any:
-        """Return ``value`` converted to the field's type, or raise ScenarioError.
-
-        Parameters
-        ----------
-        value : object
-            A value from a file, an override or ``--set``.
-
-        Returns
-        -------
-        object
-            The value as ``float``, ``int``, ``bool`` or ``str``.
-        """
-        if self.choices is not None:
-            if not isinstance(value, str) or value not in self.choices:
-                raise self._fail(value)
-            return value
-        if self.boolean:
-            if not isinstance(value, (bool, np.bool_)):
-                raise self._fail(value)
-            return bool(value)
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-            raise self._fail(value)
-        try:
-            v = float(value)
-        except (OverflowError, ValueError, TypeError):  # an integer literal beyond 1.8e308
-            raise self._fail(value) from None
-        if not math.isfinite(v):
-            raise self._fail(value)
-        if self.integer:
-            if v != int(v):
-                raise self._fail(value)
-            v = int(v)
-        if self.zero_off and v == 0:
-            return v
-        if self.lo is not None and (v <= self.lo if self.lo_open else v < self.lo):
-            raise self._fail(value)
-        if self.hi is not None and (v >= self.hi if self.hi_open else v > self.hi):
-            raise self._fail(value)
-        return v
-
-    def bad_mask(self, values: np.ndarray) -> np.ndarray:
-        """Vectorised check for numeric fields: True where a value is not allowed.
-
-        Parameters
-        ----------
-        values : array_like
-            Candidate values of this field.
-
-        Returns
-        -------
-        ndarray of bool
-        """
-        v = np.asarray(values, dtype=float)
-        bad = ~np.isfinite(v)
-        with np.errstate(invalid="ignore"):
-            if self.integer:
-                bad |= v != np.round(v)
-            out = np.zeros_like(bad)
-            if self.lo is not None:
-                out |= (v <= self.lo) if self.lo_open else (v < self.lo)
-            if self.hi is not None:
-                out |= (v >= self.hi) if self.hi_open else (v > self.hi)
-            if self.zero_off:
-                out &= v != 0
-        return bad | out
-
-
-def _f(unit: str, doc: str, default: Any = dataclasses.MISSING, **kw: Any) -> Any:
-    # a default marks an optional value (a feature that is off unless a scenario sets it)
-    return field(default=default, metadata={"unit": unit, "doc": doc, **kw})
-
-
-# ----------------------------------------------------------------------------
-# Sections.  Field metadata drives validation, documentation and --set names.
-# Ranges: from a light city car to a heavy truck, and away from the values at
-# which the design model degenerates (zero inertia, zero gear, zero weight).
-# ----------------------------------------------------------------------------
-
-_TORQUE = dict(lo=-2000, hi=2000, why="torques at the gearbox input of road vehicles stay within +-2000 N m")
-_RATE = dict(lo=0, hi=1e5, why="0 (a constant torque) up to 1e5 N m/s, a step within one 10 ms sample")
-_INERTIA_SIDE = dict(lo=0, hi=10, why="0 (negligible; the vehicle's reflected inertia dominates) to 10 kg m^2, "
-                     "beyond a heavy truck's driveline parts")
-_MASS = dict(lo=100, hi=60000, why="from a 100 kg light vehicle to a 60 t truck")
-_GRADE = dict(lo=-30, hi=30, why="+-30 deg (58 %), beyond the steepest public roads (about 20 deg)")
-_FR = dict(lo=0, hi=0.3, why="0 (ideal) to 0.3, loose sand; ordinary roads 0.01-0.05")
-_WEIGHT = dict(lo=1e-9, hi=1e9, why="the MPC weights only matter relative to the predicted speed errors; outside "
-               "[1e-9, 1e9] the quadratic program's Hessian is numerically singular or the weight underflows")
-_STD_SPEED = dict(lo=1e-4, hi=10, why="1e-4 to 10 rad/s per sample: smaller makes the Kalman filter's covariances "
-                  "singular, larger is no speed estimate at all")
-_STD_LOAD = dict(lo=1e-3, hi=1e3, why="1e-3 to 1e3 N m per sample: smaller freezes the disturbance estimate, "
-                 "larger is no model of it")
-_LAG = dict(lo=0, hi=2, why="0 (none) up to 2 s, far slower than any torque actuator (0.01-0.2 s)")
-_SENSOR = dict(lo=0, hi=10, why="0 (ideal) up to 10 rad/s, about 100 r/min")
-_CLUTCH_RATE_S = dict(lo=1, hi=1e6, why="1 N m/s to 1e6 N m/s (a step within one 10 ms sample)")
 
 
 @dataclass(frozen=True)
@@ -554,159 +380,6 @@ class Sim:
         "-", "engine already started and idling at t = 0 (else off until the transition starts)",
         boolean=True, structural=True,
     )
-
-
-# ---- the literature's rival strategies (docs/benchmark.md); every value has a default, so that
-# ---- a scenario file need not name them
-
-_BANDWIDTH = dict(lo=0.5, hi=100, why="0.5 rad/s (a loop slower than the transition) to 100 rad/s: above about a "
-                  "third of the 10 ms sample's Nyquist rate (314 rad/s) a sampled loop with actuator lags is unstable")
-_CAPACITY = dict(lo=0, hi=2000, why="0 (clutch open until the clamp) to 2000 N m, beyond any car clutch; the law "
-                 "clips it to the clutch's mu_s F_c,max R_c")
-_CLUTCH_RATE = dict(lo=1, hi=1e5, why="1 N m/s (a clutch that barely closes in a transition) to 1e5 N m/s (a step "
-                    "within one 10 ms sample)")
-
-
-@dataclass(frozen=True)
-class Sync:
-    """``sync-compensation``: engine speed control to the motor speed, slip-scheduled clutch, motor compensation."""
-
-    speed_bandwidth_rad_s: float = _f(
-        "rad/s", "natural frequency w_n of the engine speed loop (PI gains K_p = 2 zeta w_n J'_e, K_i = w_n^2 J'_e, "
-        "zeta = 0.7)", default=3.0, **_BANDWIDTH)
-    capacity_Nm: float = _f("N m", "clutch capacity the slip-scheduled profile reaches at zero slip", default=40.0,
-                            **_CAPACITY)
-    slip_band_rad_s: float = _f("rad/s", "slip below which the clutch capacity starts to rise (linearly in the slip)",
-                                default=10.0, lo=0.1, hi=500,
-                                why="0.1 rad/s (closing only at synchronisation) to 500 rad/s (about 4800 r/min)")
-
-
-@dataclass(frozen=True)
-class Mrc:
-    """``mrc``: model matching of both speeds to the reference model (26)-(27) by state feedback."""
-
-    motor_bandwidth_rad_s: float = _f(
-        "rad/s", "natural frequency of the motor speed's tracking-error poles (damping 0.7, with integral action)",
-        default=4.0, **_BANDWIDTH)
-    engine_bandwidth_rad_s: float = _f(
-        "rad/s", "natural frequency of the engine speed's tracking-error poles (damping 0.7, with integral action)",
-        default=12.0, **_BANDWIDTH)
-    clutch_rate_Nm_s: float = _f("N m/s", "clutch capacity ramp from the mode-3 entry (known to both channels)",
-                                 default=300.0, **_CLUTCH_RATE)
-
-
-@dataclass(frozen=True)
-class TwoMpc:
-    """``two-mpc``: one single-input MPC per shaft (engine torque, motor torque), prescribed clutch ramp."""
-
-    r_engine: float = _f("(rad/s)^2/(N m)^2", "weight on Delta T_e of the engine MPC (horizons controller.N_p, N_c)",
-                         default=0.03, **_WEIGHT)
-    r_motor: float = _f("(rad/s)^2/(N m)^2", "weight on Delta T_m of the motor MPC (horizons controller.N_p, N_c)",
-                        default=0.01, **_WEIGHT)
-    clutch_rate_Nm_s: float = _f("N m/s", "prescribed clutch capacity ramp from the mode-3 entry", default=300.0,
-                                 **_CLUTCH_RATE)
-
-
-@dataclass(frozen=True)
-class Smc:
-    """``smc``: sliding-mode control of the slip speed by the engine torque, with a boundary layer."""
-
-    reaching_rate_rad_s2: float = _f(
-        "rad/s^2", "switching gain eta: the slip acceleration outside the boundary layer (fixed, no fuzzy "
-        "adaptation)", default=100.0, lo=1, hi=1e4,
-        why="1 rad/s^2 (a reaching phase of seconds) to 1e4 rad/s^2 (4000 N m on a 0.4 kg m^2 engine)")
-    boundary_layer_rad_s: float = _f(
-        "rad/s", "boundary-layer width Phi of sat(s / Phi) (the law uses at least eta T_s, the discrete limit)",
-        default=1.5, lo=1e-3, hi=100, why="1e-3 rad/s (below any speed sensor's resolution) to 100 rad/s")
-    capacity_Nm: float = _f("N m", "clutch capacity held from the mode-3 entry to the lock-up", default=10.0,
-                            **_CAPACITY)
-    motor_bandwidth_rad_s: float = _f(
-        "rad/s", "gain k_v of the motor's pull towards the reference-model speed (1/s)", default=5.0, **_BANDWIDTH)
-
-
-@dataclass(frozen=True)
-class LurchFree:
-    """``lurch-free``: planned slip trajectory to zero slip with zero slip rate (no-lurch condition)."""
-
-    sync_time_s: float = _f("s", "planned slip duration from the mode-3 entry to the synchronisation",
-                            default=0.25, lo=0.02, hi=5,
-                            why="2 samples of 10 ms to 5 s; the law shortens it where the planned slip would "
-                                "overshoot zero")
-    slip_bandwidth_rad_s: float = _f("rad/s", "gain of the slip's feedback about the plan (1/s)", default=20.0,
-                                     **_BANDWIDTH)
-    capacity_Nm: float = _f("N m", "clutch capacity at the planned synchronisation (ramped up over the plan)",
-                            default=20.0, **_CAPACITY)
-    motor_bandwidth_rad_s: float = _f(
-        "rad/s", "gain k_v of the motor's pull towards the reference-model speed (1/s)", default=5.0, **_BANDWIDTH)
-
-
-@dataclass(frozen=True)
-class Cycle:
-    """Drive cycles (``modeshift cycle``): driver model, rule-based energy manager, battery, fuel.
-
-    Unused by a single transition.  ``docs/cycles.md`` gives the equations and each value's provenance.
-    """
-
-    driver_tau_s: float = _f(
-        "s", "time constant of the driver's critically damped look-ahead filter of the speed trace (the driver looks "
-        "2 tau ahead)", default=0.4, lo=0.05, hi=5, why="0.05 s (a robot driver) to 5 s (a very lazy one)")
-    driver_kp_Nm_s_m: float = _f("N m s/m", "driver's proportional gain: demand at the gearbox input per m/s of "
-                                 "speed error", default=300.0, lo=0, hi=1e5, why="0 (feedforward only) to 1e5")
-    driver_ki_Nm_m: float = _f("N m/m", "driver's integral gain: demand per metre of accumulated distance error",
-                               default=150.0, lo=0, hi=1e5, why="0 (no integral action) to 1e5")
-    hybrid_on_kmh: float = _f("km/h", "energy manager: speed above which the engine is wanted", default=50.0,
-                              lo=5, hi=250, why="5 km/h to 250 km/h")
-    hybrid_off_kmh: float = _f("km/h", "energy manager: speed below which electric drive is wanted again (below "
-                               "cycle.hybrid_on_kmh: the hysteresis)", default=40.0, lo=5, hi=250,
-                               why="5 km/h to 250 km/h, below cycle.hybrid_on_kmh")
-    hybrid_on_Nm: float = _f("N m", "energy manager: demand at the gearbox input above which the engine is wanted "
-                             "(above cycle.hybrid_min_kmh)", default=150.0, lo=0, hi=2000,
-                             why="0 to 2000 N m; below the motor's limit minus supervisor.crank_capacity_Nm keeps "
-                                 "the cranking compensated")
-    hybrid_off_Nm: float = _f("N m", "energy manager: demand below which electric drive is wanted again (below "
-                              "cycle.hybrid_on_Nm)", default=80.0, lo=-2000, hi=2000, why="-2000 to 2000 N m")
-    hybrid_min_kmh: float = _f(
-        "km/h", "lowest speed at which the engine may drive (the locked engine turns at the motor speed); below it "
-        "electric drive is forced", default=25.0, lo=1, hi=200,
-        why="1 km/h to 200 km/h; with the engine locked it must keep the engine above its idle speed")
-    min_dwell_s: float = _f("s", "energy manager: least time in a mode before it orders the other one "
-                            "(forced changes excepted)", default=4.0, lo=0, hi=600, why="0 to 600 s")
-    battery_kWh: float = _f("kWh", "usable battery energy (state of charge 0 to 1)", default=1.5, lo=0.05, hi=500,
-                            why="0.05 kWh (a mild hybrid's pack) to 500 kWh (an electric truck's)")
-    soc0: float = _f("-", "state of charge at the start of the cycle", default=0.6, lo=0, hi=1, why="a fraction")
-    soc_min: float = _f("-", "lowest state of charge: below it the engine is wanted (charging) wherever it may run",
-                        default=0.4, lo=0, hi=1, why="a fraction, below cycle.soc_max")
-    soc_max: float = _f("-", "highest state of charge: above it the motor does not recuperate (friction brakes)",
-                        default=0.8, lo=0, hi=1, why="a fraction, above cycle.soc_min")
-    soc_target: float = _f("-", "charge-sustaining target of the state of charge: below it the engine's load point "
-                           "is raised to charge, above it lowered", default=0.6, lo=0, hi=1,
-                           why="a fraction, between cycle.soc_min and cycle.soc_max")
-    charge_Nm: float = _f("N m", "largest load-point shift of the engine in hybrid drive (charge-sustaining): at "
-                          "cycle.soc_min and below it charges with this much extra torque, in proportion to the "
-                          "distance from cycle.soc_target in between, and gives as much less at cycle.soc_max",
-                          default=80.0, lo=0, hi=500, why="0 to 500 N m")
-    crank_min_Nm: float = _f("N m", "least clutch capacity while the clutch cranks the engine in a drive cycle: the "
-                             "capacity is cut to the motor's headroom above the driver's demand, but not below this",
-                             default=40.0, lo=1, hi=2000,
-                             why="1 N m to 2000 N m, above engine.crank_drag_Nm to be of use; the smaller of it and "
-                                 "supervisor.crank_capacity_Nm applies")
-    motor_eff: float = _f("-", "traction motor and inverter efficiency (both directions)", default=0.9, lo=0.5,
-                          hi=1, why="0.5 to 1; permanent-magnet drives reach 0.85-0.95 over a cycle")
-    battery_eff: float = _f("-", "battery efficiency, charge and discharge alike (coulombic times voltage)",
-                            default=0.95, lo=0.5, hi=1, why="0.5 to 1; lithium-ion packs 0.92-0.98")
-    regen_max_Nm: float = _f("N m", "largest recuperation torque of the motor (magnitude)", default=150.0, lo=0,
-                             hi=2000, why="0 (no recuperation) to 2000 N m")
-    regen_min_kmh: float = _f("km/h", "below this speed the friction brakes take over the braking", default=5.0,
-                              lo=0, hi=50, why="0 to 50 km/h")
-    engine_eta_ind: float = _f("-", "engine indicated efficiency e of the Willans line (fuel power = (T_e + "
-                               "T_fric + b_e w) w / e)", default=0.36, lo=0.1, hi=0.6,
-                               why="0.1 to 0.6; gasoline engines 0.33-0.40, diesels 0.40-0.45")
-    engine_friction_Nm: float = _f("N m", "engine friction and pumping torque T_fric of the Willans line "
-                                   "(besides b_e w)", default=12.0, lo=0, hi=500, why="0 to 500 N m")
-    fuel_lhv_MJ_kg: float = _f("MJ/kg", "lower heating value of the fuel", default=43.0, lo=10, hi=130,
-                               why="10 MJ/kg (methanol 20) to 130 MJ/kg (hydrogen 120)")
-    fuel_density_kg_l: float = _f("kg/l", "fuel density (litres in the results)", default=0.745, lo=0.05, hi=1.2,
-                                  why="0.05 to 1.2 kg/l; gasoline 0.72-0.77, diesel 0.82-0.85")
 
 
 SECTIONS: dict[str, type] = {
