@@ -9,11 +9,13 @@ the installed command.  ``reproduce`` and ``calibrate`` print what a user needs.
 
 from __future__ import annotations
 
+import os
 import py_compile
 import re
 import shlex
 import shutil
 import subprocess
+import time
 import tomllib
 from pathlib import Path
 
@@ -223,9 +225,40 @@ def _needs_cycles_extra(args: list[str]) -> bool:
             and importlib.util.find_spec("fastsim") is None)
 
 
+def _run_studio_as_pasted(args: list[str], here: Path) -> None:
+    """``modeshift studio ...`` as the README writes it: it must print its URL, serve the page and stop on SIGTERM."""
+    import signal
+    import sys
+    import urllib.request
+
+    env = {**os.environ, "BROWSER": "true"}  # a browser that opens nothing: the test fetches the page itself
+    proc = subprocess.Popen([sys.executable, "-m", "modeshift", *args], cwd=here, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        url = None
+        seen = []
+        deadline = time.monotonic() + 300
+        while url is None and time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            seen.append(line)
+            if line.startswith("modeshift studio: http"):
+                url = line.split()[2]
+        assert url is not None, "studio printed no URL: " + "".join(seen)[-2000:]
+        with urllib.request.urlopen(url, timeout=120) as page:
+            assert page.status == 200 and b"bokeh" in page.read().lower()
+        proc.send_signal(signal.SIGTERM)
+        rest, _ = proc.communicate(timeout=60)
+        assert proc.returncode == 0 and "stopped" in rest, rest[-2000:]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
 def test_every_readme_command_runs_as_pasted(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """Each ``modeshift`` line of the README, as the shell passes it, in a folder laid out like a fresh clone."""
-    import time
 
     here = _fresh_clone_dir(tmp_path)
     monkeypatch.chdir(here)
@@ -241,6 +274,11 @@ def test_every_readme_command_runs_as_pasted(tmp_path: Path, monkeypatch: pytest
         if _needs_cycles_extra(args):
             continue  # the optional extra 'cycles' (FASTSim); make test installs it
         t0 = time.perf_counter()
+        if args[0] == "studio":  # a server: started as pasted, its page fetched, then stopped by SIGTERM
+            _run_studio_as_pasted(args, here)
+            took.append((time.perf_counter() - t0, command))
+            ran.append(args[0])
+            continue
         r = CliRunner().invoke(app, args)
         took.append((time.perf_counter() - t0, command))
         assert r.exit_code == 0, f"{command}: exit {r.exit_code}: {r.output[-2000:]}"
