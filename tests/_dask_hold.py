@@ -8,6 +8,7 @@ Without the variable the preload changes nothing.
 
 from __future__ import annotations
 
+import importlib
 import os
 import time
 from pathlib import Path
@@ -19,6 +20,8 @@ HOLD_MAX_S = 900.0
 
 _HOLD_DIR = os.environ.get("MODESHIFT_TEST_HOLD_DIR")
 _compute_chunk = runner.compute_chunk
+_HOME = importlib.import_module(_compute_chunk.__module__)
+"""The module that defines ``compute_chunk``: the name the client pickles it by."""
 
 
 def _held_compute_chunk(*args, **kwargs):
@@ -31,5 +34,7 @@ def _held_compute_chunk(*args, **kwargs):
 
 
 if _HOLD_DIR:
-    # the client pickles compute_chunk by reference (module and name), so this worker runs the held one
+    # the client pickles compute_chunk by reference (its defining module and name), so this worker runs the
+    # held one when that module's name is rebound
+    _HOME.compute_chunk = _held_compute_chunk
     runner.compute_chunk = _held_compute_chunk

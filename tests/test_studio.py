@@ -232,10 +232,12 @@ def test_controller_as_c_carries_the_current_gains():
     assert name == "paper-mpc-c.zip"
     with zipfile.ZipFile(io.BytesIO(blob)) as zf:
         names = zf.namelist()
-        assert "paper-mpc-c/ms_controller.c" in names and "paper-mpc-c/ms_controller.h" in names
-        c_tuned = zf.read("paper-mpc-c/ms_controller.c")
+        assert {"paper-mpc-c/ms_controller.c", "paper-mpc-c/ms_controller.h", "paper-mpc-c/ms_config.h"} <= set(names)
+        c_tuned = zf.read("paper-mpc-c/ms_config.h")
+        source = zf.read("paper-mpc-c/ms_controller.c")
     with zipfile.ZipFile(io.BytesIO(controller_c_zip(base, "paper-mpc")[1])) as zf:
-        assert zf.read("paper-mpc-c/ms_controller.c") != c_tuned  # the gains follow r_w2
+        assert zf.read("paper-mpc-c/ms_config.h") != c_tuned  # the gains follow r_w2, in the generated header
+        assert zf.read("paper-mpc-c/ms_controller.c") == source  # the package's own source, unchanged
     with pytest.raises(InputError, match="no C generator"):
         controller_c_zip(base, "no-such-strategy")
 
