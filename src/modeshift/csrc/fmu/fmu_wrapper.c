@@ -32,6 +32,10 @@
 #define TS ((double)MS_SAMPLE_TIME_S)
 #define TIME_TOL (1e-6 * TS)      /* a communication point this close to a sample instant is at it */
 #define MAX_SAMPLES_PER_STEP 10000000.0
+/* the largest |time| the FMU runs at: 1e8 samples (11.6 days at 10 ms), where a double's spacing is 2.2e-8 T_s,
+ * 45 times finer than TIME_TOL; far beyond it sample instants are no longer resolved (at 1e15 s a double's spacing
+ * is 0.125 s) and the samples would be skipped or run twice */
+#define MAX_TIME (1e8 * TS)
 
 enum { ST_INSTANTIATED, ST_INIT, ST_STEP, ST_TERMINATED };
 
@@ -177,8 +181,9 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolOn, fmi2Real tol,
     Instance *s = (Instance *)c;
     (void)tolOn; (void)tol; (void)stopOn; (void)t1;
     if (!s || s->state != ST_INSTANTIATED) return fmi2Error;
-    if (!finite(t0)) {
-        logmsg(s, fmi2Error, "startTime: not a finite number");
+    if (!finite(t0) || t0 > MAX_TIME || t0 < -MAX_TIME) {
+        logmsg(s, fmi2Error, "startTime: refused (allowed: a finite time within +-1e8 sample times, where the "
+                             "sample instants are resolved)");
         return fmi2Error;
     }
     s->t0 = t0;
@@ -436,6 +441,11 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
         return fmi2Error;
     }
     end = t + h;
+    if (end > MAX_TIME || end < -MAX_TIME) {
+        logmsg(s, fmi2Error, "fmi2DoStep: the step ends beyond +-1e8 sample times, where the sample instants are "
+                             "not resolved");
+        return fmi2Error;
+    }
     if ((end - sample_time(s, s->c.k)) / TS > MAX_SAMPLES_PER_STEP) {
         logmsg(s, fmi2Error, "fmi2DoStep: a communication step of more than 1e7 samples");
         return fmi2Error;
