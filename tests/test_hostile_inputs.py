@@ -75,3 +75,80 @@ def test_fmu_started_far_from_zero_runs_as_from_zero_or_refuses(paper_fmu, tmp_p
     for t0 in (1e12, 1e15, -1e300):
         with pytest.raises(FMICallException):
             _fmu_run(paper_fmu, tmp_path, t0)
+
+
+# ---- NaN is in no range; the metrics functions check what they are given --------------------------------------
+
+
+def test_nan_is_outside_every_range():
+    """A range check let NaN through (every comparison with NaN is false): ``lo=0`` passed NaN."""
+    for kw in ({"lo": 0.0}, {"hi": 1.0}, {"lo": 0.0, "hi": 1.0}):
+        with pytest.raises(InputError) as e:
+            check_array([0.5, math.nan], "x", shape=(2,), **kw)
+        _one_line(e, "x: got nan at [1]")
+    assert np.isnan(check_array([math.nan], "x", shape=(1,), lo=0.0, finite=True, allow_nan=True)[0])
+
+
+def _metrics_inputs(N=40, B=2):
+    t = np.arange(N) * 1e-3
+    mode = np.ones((N, B), dtype=int)
+    mode[10:20], mode[20:30], mode[30:] = 2, 3, 4
+    phase = np.zeros((N, B), dtype=int)
+    phase[20:30], phase[30:] = 1, 2
+    tl = np.full((N, B), np.nan)
+    tl[30] = 2e-4
+    z = np.zeros((N, B))
+    return {"t_s": t, "Ts": 1e-3, "mode": mode, "phase": phase, "t_lock_in_sample": tl, "a": z + 0.1, "jerk": z,
+            "W_fric": z + 1.0}
+
+
+@pytest.mark.parametrize("field,value,words", [
+    ("Ts", math.nan, ["Ts: got nan", "> 0"]),
+    ("Ts", math.inf, ["Ts: got inf"]),
+    ("Ts", 0.0, ["Ts: got 0.0"]),
+    ("Ts", "1e-3", ["Ts: got a str"]),
+    ("post_lock_s", math.nan, ["post_lock_s: got nan"]),
+    ("post_lock_s", -1.0, ["post_lock_s: got -1.0"]),
+    ("mode", 7.5, ["mode: got 7.5"]),
+    ("mode", 9, ["mode: got 9"]),
+    ("phase", 3, ["phase: got 3"]),
+    ("t_s", math.nan, ["t_s: got nan"]),
+])
+def test_compute_metrics_refuses_values_that_are_not_a_transition(field, value, words):
+    """NaN or infinite sample times, modes and phases that do not exist gave NaN or made-up metrics, no error."""
+    kw = _metrics_inputs()
+    ref = compute_metrics(**kw)
+    np.testing.assert_allclose(ref["lock_time_s"], 0.0302)
+    if field in ("mode", "phase", "t_s"):
+        arr = np.array(kw[field], dtype=float)
+        arr[(5, 1)[:arr.ndim]] = value
+        kw[field] = arr
+    else:
+        kw[field] = value
+    with pytest.raises(InputError) as e:
+        compute_metrics(**kw)
+    _one_line(e, *words)
+
+
+def test_metrics_of_no_samples_are_refused_in_one_line():
+    """Zero samples ended in numpy's 'attempt to get argmax of an empty sequence' traceback."""
+    kw = {k: (v[:0] if isinstance(v, np.ndarray) else v) for k, v in _metrics_inputs().items()}
+    with pytest.raises(InputError) as e:
+        compute_metrics(**kw)
+    _one_line(e, "mode: got no samples")
+    with pytest.raises(InputError) as e:
+        extended_metrics(t_s=kw["t_s"], Ts=1e-3, mode=kw["mode"], a=kw["a"], T_dem=kw["a"], T_m=kw["a"],
+                         T_c=kw["a"], lock_time_s=np.full(2, np.nan))
+    _one_line(e, "a: got no samples")
+
+
+@pytest.mark.parametrize("Ts", [math.nan, -1e-3, math.inf])
+def test_extended_metrics_refuse_a_sample_time_that_is_not_one(Ts):
+    """``Ts`` was not checked at all: NaN or a negative sample time gave NaN or negative comfort figures."""
+    kw = _metrics_inputs()
+    ekw = {"t_s": kw["t_s"], "mode": kw["mode"], "a": kw["a"], "T_dem": kw["a"] + 50, "T_m": kw["a"],
+           "T_c": kw["a"], "lock_time_s": np.full(2, 0.0302)}
+    assert np.all(extended_metrics(Ts=1e-3, **ekw)["torque_hole_Nms"] > 0)
+    with pytest.raises(InputError) as e:
+        extended_metrics(Ts=Ts, **ekw)
+    _one_line(e, "Ts: got")

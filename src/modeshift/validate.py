@@ -23,7 +23,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["check_array", "check_int", "check_type", "describe"]
+__all__ = ["check_array", "check_int", "check_type", "check_sample_time", "describe"]
 
 _KINDS = {"float": "real numbers", "bool": "booleans", "int": "whole numbers"}
 
@@ -79,7 +79,7 @@ def check_array(value: Any, name: str, *, shape: tuple[int | None, ...], kind: s
     allow_nan : bool
         With ``finite``, NaN is allowed (infinities are not).
     lo, hi : float, optional
-        Inclusive range of the entries (NaN, where allowed, is exempt).
+        Inclusive range of the entries: NaN is outside every range (unless ``allow_nan``).
     what : str
         What one entry is, for the message (``"one per scenario of the batch"``).
 
@@ -146,6 +146,8 @@ def check_array(value: Any, name: str, *, shape: tuple[int | None, ...], kind: s
             raise InputError(f"{name}: got {got}; allowed: {allowed}", field=name)
     if kind == "float" and (finite or lo is not None or hi is not None):
         bad = ~np.isfinite(out) if finite else np.zeros(out.shape, dtype=bool)
+        if lo is not None or hi is not None:
+            bad |= np.isnan(out)  # NaN is in no range (unless allowed)
         if allow_nan:
             bad &= ~np.isnan(out)
         if lo is not None:
@@ -211,3 +213,26 @@ def check_type(value: Any, name: str, types: type | tuple[type, ...], allowed: s
     if not isinstance(value, types):
         raise InputError(f"{name}: got {describe(value)}; allowed: {allowed}", field=name)
     return value
+
+
+def check_sample_time(value: Any, name: str = "Ts") -> float:
+    """``value`` as a sample time: one finite number > 0 (s), or :class:`InputError`.
+
+    Parameters
+    ----------
+    value : object
+        What the caller was given.
+    name : str
+        Its name in the message.
+    """
+    allowed = "a finite sample time > 0, s"
+    try:
+        arr = np.asarray(value)
+    except (ValueError, TypeError, OverflowError):
+        raise InputError(f"{name}: got {describe(value)}; allowed: {allowed}", field=name) from None
+    if arr.shape != () or arr.dtype.kind not in "iuf":
+        raise InputError(f"{name}: got {describe(value)}; allowed: {allowed}", field=name)
+    v = float(arr)
+    if not (np.isfinite(v) and v > 0.0):
+        raise InputError(f"{name}: got {v!r}; allowed: {allowed}", field=name)
+    return v

@@ -59,8 +59,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
 from ..signals import Mode
-from ..validate import check_array
+from ..validate import check_array, check_sample_time
 from .iso2631 import fourth_root, sequential_sum, weighted_vdv
 
 __all__ = ["EXTENDED_KEYS", "COMFORT_POST_LOCK_S", "COMMAND_TOL_NM", "comfort_window", "extended_metrics",
@@ -129,12 +130,17 @@ def extended_metrics(*, t_s: np.ndarray, Ts: float, mode: np.ndarray, a: np.ndar
     Raises
     ------
     InputError
-        An array not of its shape (``a`` 2-D, the others as documented), one line naming it.
+        An array not of its shape (``a`` 2-D, the others as documented), no samples, a mode or phase that is not
+        one, a time that is not finite, ``Ts`` not a finite number > 0: one line naming it.
     """
     a = check_array(a, "a", shape=(None, None), what="samples by scenarios")
     N, B = a.shape
-    t_s = check_array(t_s, "t_s", shape=(N,), what="one per sample (a's first axis)")
-    mode = check_array(mode, "mode", shape=(N, B), what="as a")
+    if N == 0:
+        raise InputError("a: got no samples; allowed: an array of shape (N, B) with N >= 1 samples", field="a")
+    t_s = check_array(t_s, "t_s", shape=(N,), finite=True, what="one per sample (a's first axis)")
+    Ts = check_sample_time(Ts)
+    mode = check_array(mode, "mode", shape=(N, B), kind="int", lo=min(Mode), hi=max(Mode),
+                       what="as a, each a mode (modeshift.signals.Mode)")
     T_dem, T_m, T_c = (check_array(x, k, shape=(N, B), what="as a") for x, k in ((T_dem, "T_dem"), (T_m, "T_m"),
                                                                                   (T_c, "T_c")))
     lock_time_s = check_array(lock_time_s, "lock_time_s", shape=(B,), what="one per scenario")

@@ -32,8 +32,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ..errors import InputError
 from ..signals import ClutchPhase, Mode
-from ..validate import check_array
+from ..validate import check_array, check_sample_time
 
 __all__ = ["Metrics", "METRIC_KEYS", "compute_metrics"]
 
@@ -122,17 +123,24 @@ def compute_metrics(
     Raises
     ------
     InputError
-        An array not of its shape (``mode`` 2-D, the others as documented), one line naming it.
+        An array not of its shape (``mode`` 2-D, the others as documented), no samples, a mode or phase that is not
+        one, a time that is not finite, ``Ts`` not a finite number > 0: one line naming it.
     """
-    mode = check_array(mode, "mode", shape=(None, None), what="samples by scenarios")
+    mode = check_array(mode, "mode", shape=(None, None), kind="int", lo=min(Mode), hi=max(Mode),
+                       what="samples by scenarios, each a mode (modeshift.signals.Mode)")
     N, B = mode.shape
-    t_s = check_array(t_s, "t_s", shape=(N,), what="one per sample (mode's first axis)")
-    Ts = float(check_array(Ts, "Ts", shape=(), lo=0.0))
-    phase = check_array(phase, "phase", shape=(N, B), what="as mode")
+    if N == 0:
+        raise InputError("mode: got no samples; allowed: an array of shape (N, B) with N >= 1 samples",
+                         field="mode")
+    t_s = check_array(t_s, "t_s", shape=(N,), finite=True, what="one per sample (mode's first axis)")
+    Ts = check_sample_time(Ts)
+    phase = check_array(phase, "phase", shape=(N, B), kind="int", lo=min(ClutchPhase), hi=max(ClutchPhase),
+                        what="as mode, each a clutch phase (modeshift.signals.ClutchPhase)")
     t_lock_in_sample, a, jerk, W_fric = (check_array(x, k, shape=(N, B), what="as mode") for x, k in (
         (t_lock_in_sample, "t_lock_in_sample"), (a, "a"), (jerk, "jerk"), (W_fric, "W_fric")))
     if post_lock_s is None:
         post_lock_s = 5 * Ts
+    post_lock_s = float(check_array(post_lock_s, "post_lock_s", shape=(), finite=True, lo=0.0))
     cols = np.arange(B)
     started = mode >= Mode.SPEEDUP
     has_start = started.any(axis=0)
