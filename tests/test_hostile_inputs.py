@@ -152,3 +152,36 @@ def test_extended_metrics_refuse_a_sample_time_that_is_not_one(Ts):
     with pytest.raises(InputError) as e:
         extended_metrics(Ts=Ts, **ekw)
     _one_line(e, "Ts: got")
+
+
+# ---- a drive cycle given as something that is not a trace ---------------------------------------------------
+
+
+def test_cycle_batch_given_a_name_or_complex_speeds_refuses_in_one_line():
+    """``run_cycle_batch(batch, "udds")`` ended in an AttributeError traceback; complex speeds lost their
+    imaginary part silently."""
+    from modeshift.cycle import CycleError, Trace, run_cycle_batch
+    from modeshift.scenario import ScenarioBatch
+
+    batch = ScenarioBatch.from_scenarios([modeshift.load_scenario("cycle-car")])
+    for bad in ("synthetic", None, {"t_s": [0, 1]}):
+        with pytest.raises(CycleError) as e:
+            run_cycle_batch(batch, bad, "baseline")
+        _one_line(e, "trace: got", "modeshift.cycle.Trace")
+    t = np.array([0.0, 10.0, 20.0])
+    with pytest.raises(CycleError) as e:
+        run_cycle_batch(batch, Trace("c", t, np.array([0.0, 5.0 + 3.0j, 0.0]), "me"), "baseline")
+    _one_line(e, "trace c", "must be numbers")
+
+
+def test_cycle_run_given_no_scenario_or_batch_refuses_in_one_line():
+    """A scenario name or a Scenario where a batch belongs ended in a TypeError or KeyError traceback."""
+    from modeshift.cycle import load_trace, run_cycle, run_cycle_batch
+
+    sc = modeshift.load_scenario("cycle-car")
+    with pytest.raises(InputError) as e:
+        run_cycle_batch(sc, load_trace("synthetic"), "baseline")
+    _one_line(e, "batch: got a Scenario", "ScenarioBatch")
+    with pytest.raises(InputError) as e:
+        run_cycle("cycle-car", "synthetic", "baseline")
+    _one_line(e, "scenario: got a str", "load_scenario")

@@ -32,6 +32,7 @@ from ..metrics import JERK_LIMITS_M_S3
 from ..plant import layout as PL
 from ..plant.thermal import thermal_decay
 from ..scenario import Scenario, ScenarioBatch
+from ..validate import check_type
 from . import loop
 from .checks import (
     FUEL_CORRECTION_METHOD,
@@ -372,6 +373,7 @@ def run_cycle_batch(batch: ScenarioBatch, trace: Trace, controller: str = "paper
     """
     from ..control import make_strategy
 
+    check_type(batch, "batch", ScenarioBatch, "a modeshift.scenario.ScenarioBatch")
     Ts = float(batch["sim.sample_time_s"])
     check_trace(trace)
     N = check_size(trace.duration_s, Ts, batch.size, loop.N_REC, loop.MAX_TR, loop.N_TR, record)
@@ -462,6 +464,7 @@ def run_cycle(scenario: Scenario, cycle: str | Trace = "udds", controller: str =
     >>> r.status, r.summary["n_hybrid_to_ev"] >= 1
     ('ok', True)
     """
+    check_type(scenario, "scenario", Scenario, "a modeshift.Scenario (modeshift.load_scenario)")
     trace = cycle if isinstance(cycle, Trace) else load_trace(cycle)
     batch = ScenarioBatch.from_scenarios([scenario])
     return run_cycle_batch(batch, trace, controller, record=record, energies=energies, parallel=False).result(0)

@@ -40,6 +40,7 @@ import numpy as np
 
 from .. import physics
 from ..errors import InputError
+from ..validate import describe
 from .traces import MAX_CYCLE_S, CycleError, Trace, check_plausible
 
 __all__ = ["MAX_CYCLE_SAMPLES", "TRACE_RMS_TOL_M_S", "TRACE_MAX_TOL_M_S", "DISTANCE_TOL", "SOC_WINDOW_TOL",
@@ -89,6 +90,9 @@ def check_trace(trace: Trace) -> None:
     trace : Trace
         A loaded trace or one built in Python.
     """
+    if not isinstance(trace, Trace):
+        raise CycleError(f"trace: got {describe(trace)}; allowed: a modeshift.cycle.Trace (modeshift.cycle.load_trace "
+                         "reads a built-in cycle or a CSV file)", field="trace")
     t = np.asarray(trace.t_s)
     v = np.asarray(trace.v_m_s)
     w = f"trace {trace.name}"
@@ -96,7 +100,7 @@ def check_trace(trace: Trace) -> None:
         raise CycleError(f"{w}: t_s has shape {t.shape}, v_m_s {v.shape}; allowed: two 1-d arrays of one length")
     if t.size < 2:
         raise CycleError(f"{w}: {t.size} points; allowed: at least 2")
-    if not (np.issubdtype(t.dtype, np.number) and np.issubdtype(v.dtype, np.number)):
+    if t.dtype.kind not in "iuf" or v.dtype.kind not in "iuf":  # complex numbers would lose their imaginary part
         raise CycleError(f"{w}: t_s and v_m_s must be numbers; allowed: float arrays")
     t = t.astype(float)
     v = v.astype(float)
