@@ -185,3 +185,52 @@ def test_cycle_run_given_no_scenario_or_batch_refuses_in_one_line():
     with pytest.raises(InputError) as e:
         run_cycle("cycle-car", "synthetic", "baseline")
     _one_line(e, "scenario: got a str", "load_scenario")
+
+
+# ---- a strategy given a reading no sensor gives ---------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def paper_readings():
+    """Speeds and demand of the paper's transition, sample by sample (mode 2 to 4)."""
+    tr = modeshift.simulate(modeshift.load_scenario("paper-2014"), controller="paper-mpc").trajectory
+    return tr["omega_m_rad_s"].to_numpy(), tr["omega_e_rad_s"].to_numpy(), tr["T_dem_Nm"].to_numpy()
+
+
+@pytest.mark.parametrize("controller", ["paper-mpc", "constrained-mpc"])
+@pytest.mark.parametrize("bad", [math.nan, math.inf, 1e300, -1e6])
+def test_strategy_gives_nan_for_a_reading_no_sensor_gives_and_keeps_its_memory(paper_readings, controller, bad):
+    """A NaN omega_m gave a finite, plausible command (mode 1, T_m = T_dem) and 1e300 a reference speed of 1e300
+    rad/s in mode 2. Now that scenario's torques are NaN (the closed loop ends it as failed), its memory is kept as
+    if the reading never came, and the other scenario of the batch is unaffected."""
+    from modeshift.control import Measurement, make_strategy
+    from modeshift.scenario import ScenarioBatch
+
+    sc = modeshift.load_scenario("paper-2014")
+    Ts = float(sc.sim.sample_time_s)
+    batch = ScenarioBatch.from_scenarios([sc, sc])
+    hit, n = 75, 110  # the bad reading comes in mode 3
+    a, ref, skip = (make_strategy(controller, batch) for _ in range(3))
+    got, want, skipped = [], [], []
+    modes = set()
+    for k in range(n):
+        w, we, Td = (x[k] for x in paper_readings)
+        t = k * Ts
+        if k == hit:
+            c = a.step(Measurement(t, np.array([bad, w]), np.array([we, we]), np.array([Td, Td])))
+            assert np.all(np.isnan([c.T_m_Nm[0], c.T_c_Nm[0], c.T_e_Nm[0], c.omega_ref_rad_s[0]]))
+            assert c.lockup is None or np.isnan(c.lockup[1][0])
+            r = ref.step(Measurement(t, np.array([w, w]), np.array([we, we]), np.array([Td, Td])))
+            assert c.T_m_Nm[1] == r.T_m_Nm[1] and c.T_c_Nm[1] == r.T_c_Nm[1]  # the other scenario: as if alone
+            continue
+        m = Measurement(t, np.array([w, w]), np.array([we, we]), np.array([Td, Td]))
+        got.append(a.step(m).T_m_Nm[0])
+        skipped.append(skip.step(m).T_m_Nm[0])  # never given the sample of the bad reading
+        c = ref.step(m)
+        want.append(c.T_m_Nm[0])
+        modes.add(int(c.mode[0]))
+    assert {2, 3, 4} <= modes
+    # until the bad reading both strategies agree; after it, scenario 0 of `a` goes on as if it had never come
+    np.testing.assert_array_equal(got[:hit], want[:hit])
+    np.testing.assert_array_equal(got, skipped)
+    assert np.all(np.isfinite(got))

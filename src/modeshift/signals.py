@@ -192,8 +192,8 @@ def check_measurement(meas: Any, n: int, name: str = "measurement") -> Measureme
     """``meas`` checked for a batch of ``n``: a finite time and arrays of real numbers of shape ``(n,)``.
 
     A non-finite reading is not refused (the closed loop still reads the sensors of a
-    scenario that has failed); the strategy's commands for it are then non-finite too,
-    which the plant and the closed loop report as such.
+    scenario that has failed); a strategy gives NaN commands for it (and for a reading beyond
+    the vehicle's physical limits), which the plant and the closed loop report as such.
 
     Parameters
     ----------

@@ -16,6 +16,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..scenario import ScenarioBatch
+from ..scenario import limits as LIM
 from ..signals import Command, Measurement, check_measurement
 from ..validate import check_int, check_type
 from . import layout as C
@@ -65,6 +66,7 @@ class Strategy:
         self.observer: DisturbanceObserver | None = pack_observer(batch, sp) if spec.estimator else None
         sp[:, C.SP_LAW_DESIGN] = float(self.law.models_actuators)
         self.params = np.ascontiguousarray(sp)
+        self._limits = LIM.physical_limits(batch)
         self.reset()
 
     @property
@@ -104,13 +106,37 @@ class Strategy:
         ------
         InputError
             A measurement of the wrong shape or kind, or a non-finite time (one line naming the field).
+
+        Notes
+        -----
+        A scenario whose reading is NaN, infinite or beyond the vehicle's physical limits
+        (:mod:`modeshift.scenario.limits`: a shaft speed or a demand no vehicle reaches) gets NaN
+        torques and no armed lock-up, and its step is not taken (its memory stays as it was), as the
+        generated C's ``ms_step`` refuses such inputs; the plant and the closed loop then end that
+        scenario as ``failed: non-finite command``.  The other scenarios of the batch are unaffected.
         """
         n = self.batch.size
         meas = check_measurement(meas, n, "measurement")
+        ym, ye, Td = meas.omega_m_rad_s, meas.omega_e_rad_s, meas.T_dem_Nm
+        lim = self._limits
+        with np.errstate(invalid="ignore"):
+            bad = ~(np.isfinite(ym) & np.isfinite(ye) & np.isfinite(Td))
+            bad |= (np.abs(ym) > lim[:, LIM.LIM_OMEGA_RAD_S]) | (np.abs(ye) > lim[:, LIM.LIM_OMEGA_RAD_S])
+            bad |= np.abs(Td) > lim[:, LIM.LIM_T_NM]
+        saved = None
+        if bad.any():
+            # the step of those scenarios is not taken: their memory is kept as it was, their commands are NaN
+            keep = [a for a in (self.state, self.work, self.law_state) if a.ndim == 2 and a.shape[0] == n]
+            saved = [a[bad].copy() for a in keep]
+            ym, ye, Td = (np.where(bad, 0.0, x) for x in (ym, ye, Td))
         cmd = np.empty((n, C.N_CMD))
         strategy_batch_step(self.law_id, self.est_kind, self.lim_kind, self.params, self.state, self.law.params,
-                            self.law_state, self.law_int, meas.t_s, meas.omega_m_rad_s, meas.omega_e_rad_s,
-                            meas.T_dem_Nm, cmd, self.work)
+                            self.law_state, self.law_int, meas.t_s, ym, ye, Td, cmd, self.work)
+        if saved is not None:
+            for a, rows in zip(keep, saved, strict=True):
+                a[bad] = rows
+            for col in (C.C_TM, C.C_TC, C.C_TE, C.C_WREF, C.C_LKM, C.C_LKC, C.C_LKE):
+                cmd[bad, col] = np.nan
         return command_from_rows(cmd)
 
     @property
