@@ -234,3 +234,33 @@ def test_strategy_gives_nan_for_a_reading_no_sensor_gives_and_keeps_its_memory(p
     np.testing.assert_array_equal(got[:hit], want[:hit])
     np.testing.assert_array_equal(got, skipped)
     assert np.all(np.isfinite(got))
+
+
+# ---- a tuned file that would set more than its strategy's gains -----------------------------------------------
+
+_TUNED = '[meta]\nversion = "bench-v1"\nscenario = "paper-2014"\n{top}[[entry]]\nname = "smc"\nstrategy = "smc"\n{entry}' \
+         '[entry.values]\n"smc.capacity_Nm" = {value}\n{tail}'
+
+
+@pytest.mark.parametrize("parts,words", [
+    ({"value": "-1e9"}, ["entry 1 (smc): values.smc.capacity_Nm: got -1000000000.0", "allowed"]),
+    ({"value": "1e300"}, ["values.smc.capacity_Nm: got 1e+300"]),
+    ({"entry": "cost = nan\n"}, ["'cost' must be a finite number, got nan"]),
+    ({"entry": "set = [\"road.grade_deg=10\"]\n"}, ["entry 1: 'set': unknown"]),
+    ({"tail": "[overrides]\n\"road.grade_deg\" = 10\n"}, ["unknown table or key 'overrides'"]),
+    ({"top": "suite = \"mine\"\n"}, ["[meta] 'suite': unknown"]),
+])
+def test_tuned_file_that_sets_more_than_gains_in_range_is_refused_at_load(tmp_path, parts, words):
+    """Out-of-range gains were accepted at load and refused only when that entry's turn came in the bench (after
+    the others had run); a NaN cost was printed; keys and tables a tuned file does not have were ignored silently,
+    so a file that looked as if it changed the cases ran as if they were not there."""
+    from modeshift.bench.tuned import TunedError, load_tuned
+
+    p = tmp_path / "mine.toml"
+    p.write_text(_TUNED.format(**{"top": "", "entry": "", "value": "10.0", "tail": "", **parts}))
+    with pytest.raises(TunedError) as e:
+        load_tuned(path=p)
+    _one_line(e, *words)
+    p.write_text(_TUNED.format(top="", entry="cost = 1.5\n", value="10.0", tail=""))
+    (entry,) = load_tuned(path=p)
+    assert entry.values == {"smc.capacity_Nm": 10.0} and entry.cost == 1.5

@@ -175,6 +175,10 @@ def write_tuned(path: str | Path, entries: Iterable[TunedEntry], version: str = 
     return out
 
 
+_META_KEYS = {"version", "scenario"}
+_ENTRY_KEYS = {"name", "strategy", "command", "cost", "note", "values"}
+
+
 class TunedError(InputError):
     """A tuned file that cannot be read: the message names the entry and field."""
 
@@ -241,9 +245,12 @@ def load_tuned(version: str = TUNED_VERSION, path: str | Path | None = None) -> 
     Raises
     ------
     TunedError
-        Missing file, bad TOML, a missing or ill-typed field, a duplicate name or an unknown strategy.
+        Missing file, bad TOML, a missing or ill-typed field, a duplicate name, an unknown strategy, a key or
+        table a tuned file does not have, a value that is not one of the strategy's tunable gains or is out of
+        its field's range, a cost that is not finite.
     """
     from ..control.registry import STRATEGY_SPECS
+    from ..scenario import load_scenario
     from .cost import COST_VERSIONS
 
     p = Path(path) if path is not None else _tuned_path(version)
@@ -256,6 +263,14 @@ def load_tuned(version: str = TUNED_VERSION, path: str | Path | None = None) -> 
         what = "missing" if got is None else f"got {got!r}"
         raise TunedError(f"tuned: {p.name}: [meta] version: {what}; allowed: {', '.join(map(repr, COST_VERSIONS))} "
                          "(the cost version the gains were tuned by)")
+    unknown = sorted(set(doc) - {"meta", "entry"})
+    if unknown:
+        raise TunedError(f"tuned: {p.name}: unknown table or key {', '.join(map(repr, unknown))}; allowed: [meta] "
+                         "and [[entry]] (a tuned file sets only its entries' gains)")
+    unknown = sorted(set(meta) - _META_KEYS)
+    if unknown:
+        raise TunedError(f"tuned: {p.name}: [meta] {', '.join(map(repr, unknown))}: unknown; allowed: "
+                         f"{', '.join(sorted(_META_KEYS))}")
     entries = doc.get("entry")
     if not isinstance(entries, list) or not entries:
         raise TunedError(f"tuned: {p.name} has no [[entry]] tables")
@@ -274,6 +289,10 @@ def load_tuned(version: str = TUNED_VERSION, path: str | Path | None = None) -> 
         if strategy not in STRATEGY_SPECS:
             raise TunedError(f"{where} ({name}): 'strategy' must be one of {', '.join(STRATEGY_SPECS)}, "
                              f"got {strategy!r}")
+        unknown = sorted(set(e) - _ENTRY_KEYS)
+        if unknown:
+            raise TunedError(f"{where}: {', '.join(map(repr, unknown))}: unknown; allowed: "
+                             f"{', '.join(sorted(_ENTRY_KEYS))} (values set only the strategy's tunable gains)")
         values = e.get("values", {})
         if not isinstance(values, Mapping):
             raise TunedError(f"{where} ({name}): 'values' must be a table of field = number")
@@ -287,9 +306,15 @@ def load_tuned(version: str = TUNED_VERSION, path: str | Path | None = None) -> 
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise TunedError(f"{where} ({name}): values.{k} must be a finite number, got {v!r}")
             vals[str(k)] = float(v)
+        if vals:
+            try:  # each value within its field's allowed range, checked before anything runs
+                load_scenario("paper-2014", vals)
+            except InputError as exc:
+                raise TunedError(f"{where} ({name}): values.{exc}") from None
         cost = e.get("cost")
-        if cost is not None and (isinstance(cost, bool) or not isinstance(cost, int | float)):
-            raise TunedError(f"{where} ({name}): 'cost' must be a number")
+        if cost is not None and (isinstance(cost, bool) or not isinstance(cost, int | float)
+                                 or not math.isfinite(cost)):
+            raise TunedError(f"{where} ({name}): 'cost' must be a finite number, got {cost!r}")
         for key in ("command", "note"):
             if not isinstance(e.get(key, ""), str):
                 raise TunedError(f"{where} ({name}): {key!r} must be a string")
