@@ -238,8 +238,9 @@ def test_strategy_gives_nan_for_a_reading_no_sensor_gives_and_keeps_its_memory(p
 
 # ---- a tuned file that would set more than its strategy's gains -----------------------------------------------
 
-_TUNED = '[meta]\nversion = "bench-v1"\nscenario = "paper-2014"\n{top}[[entry]]\nname = "smc"\nstrategy = "smc"\n{entry}' \
-         '[entry.values]\n"smc.capacity_Nm" = {value}\n{tail}'
+_TUNED = ('[meta]\nversion = "bench-v1"\nscenario = "paper-2014"\n{top}'
+          '[[entry]]\nname = "smc"\nstrategy = "smc"\n{entry}'
+          '[entry.values]\n"smc.capacity_Nm" = {value}\n{tail}')
 
 
 @pytest.mark.parametrize("parts,words", [
