@@ -265,3 +265,58 @@ def test_tuned_file_that_sets_more_than_gains_in_range_is_refused_at_load(tmp_pa
     p.write_text(_TUNED.format(top="", entry="cost = 1.5\n", value="10.0", tail=""))
     (entry,) = load_tuned(path=p)
     assert entry.values == {"smc.capacity_Nm": 10.0} and entry.cost == 1.5
+
+
+# ---- every entry a command writes in its folder is checked before the work ------------------------------------
+
+
+def _must_not_run(*args, **kwargs):
+    raise AssertionError("the work ran although an output entry is unusable")
+
+
+@pytest.mark.parametrize("argv,patch,entry,kind", [
+    (["run", "--controller", "baseline"], "modeshift.simulate.simulate", "metrics.json", "folder"),
+    (["run", "--controller", "baseline"], "modeshift.simulate.simulate", "trajectory.csv", "fifo"),
+    (["cycle", "--cycle", "synthetic", "--controller", "baseline"], "modeshift.cycle.run_cycle", "index.html", "fifo"),
+    (["cycle", "--cycle", "synthetic", "--controller", "baseline"], "modeshift.cycle.run_cycle", "results.json",
+     "folder"),
+    (["cycle", "--cycle", "synthetic", "--controller", "baseline"], "modeshift.cycle.run_cycle",
+     "cycle_jerk_histogram.png", "folder"),
+    (["bench", "--quick"], "modeshift.bench.runner.run_bench", "figures", "link"),
+    (["bench", "--quick"], "modeshift.bench.runner.run_bench", "leaderboard.html", "folder"),
+    (["reproduce"], "modeshift.report.reproduce.run_experiments", "figures", "file"),
+    (["reproduce"], "modeshift.report.reproduce.run_experiments", "table1.csv", "fifo"),
+])
+def test_unusable_entry_in_the_output_folder_is_refused_before_the_work(tmp_path, monkeypatch, argv, patch, entry,
+                                                                         kind):
+    """A folder, FIFO or link where a command writes a file or a sub-folder was refused only when the command
+    wrote, after the whole run (a drive cycle, the benchmark, the paper's experiments); by then it had written
+    some of its files."""
+    import os
+
+    from typer.testing import CliRunner
+
+    from modeshift.cli.app import app
+
+    out = tmp_path / "out"
+    out.mkdir()
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    p = out / entry
+    if kind == "folder":
+        p.mkdir()
+    elif kind == "fifo":
+        os.mkfifo(p)
+    elif kind == "link":
+        p.symlink_to(outside, target_is_directory=True)
+    else:
+        p.write_text("mine\n")
+    import importlib
+
+    module, name = patch.rsplit(".", 1)
+    monkeypatch.setattr(importlib.import_module(module), name, _must_not_run)
+    r = CliRunner().invoke(app, [*argv, "--out", str(out)])
+    assert r.exit_code == 2, r.output
+    line = r.output.strip().splitlines()[-1]
+    assert entry in line and "allowed" in line, r.output
+    assert sorted(os.listdir(out)) == [entry] and os.listdir(outside) == []

@@ -5,7 +5,9 @@ a folder is an existing folder or a new path whose nearest existing parent is a 
 new file in a folder, or an existing regular file (of bounded size where the command reads it
 first).  Devices, FIFOs, sockets, folders given for files and files given for folders are refused
 in one line naming the option and what is allowed (:class:`~modeshift.errors.InputError`, exit
-code 2).  Input files are read only if they are regular files of bounded size
+code 2); so is, before any work, an entry the command writes inside its folder that it could not
+write (a folder or a FIFO where a file goes, a link or a file where a sub-folder goes:
+:func:`check_output_entries`).  Input files are read only if they are regular files of bounded size
 (:func:`read_input_bytes`), so that ``/dev/zero`` or a FIFO is refused instead of read forever.
 
 Every file is written by :func:`write_bytes`: the content goes to a temporary file created in the
@@ -30,7 +32,8 @@ from typing import Any
 from .errors import InputError
 
 __all__ = ["MAX_TUNED_BYTES", "MAX_TEXT_INPUT_BYTES", "WriteError", "describe_mode", "check_output_file",
-           "check_output_dir", "check_input_file", "read_input_bytes", "make_dir", "write_bytes", "write_text",
+           "check_output_dir", "check_output_entries", "check_input_file", "read_input_bytes", "make_dir",
+           "write_bytes", "write_text",
            "save_figure"]
 
 MAX_TUNED_BYTES = 1 << 20
@@ -156,6 +159,46 @@ def check_output_dir(path: Any, option: str) -> Path:
         raise InputError(f"{option} {p}: exists and is {describe_mode(st.st_mode)}, not a folder; allowed: "
                          f"{allowed}", field=option)
     return p
+
+
+def check_output_entries(out: Path, option: str, *, files: tuple[str, ...] = (),
+                         folders: tuple[str, ...] = ()) -> None:
+    """Check, before any work, the entries a command will write inside its output folder ``out``.
+
+    A file a command writes (:func:`write_bytes`) must be new, a regular file or a symbolic link (which
+    is replaced, never followed); a sub-folder it creates (:func:`make_dir`) must be new or a folder,
+    not a link.  Anything else would be refused only when the command writes, after all its work.
+
+    Parameters
+    ----------
+    out : Path
+        The output folder (already checked by :func:`check_output_dir`; it may not exist yet).
+    option : str
+        The option in messages (``--out``).
+    files, folders : tuple of str
+        Names inside ``out``.
+
+    Raises
+    ------
+    InputError
+        One line naming the entry, what it is and what is allowed.
+    """
+    for names, is_dir in ((files, False), (folders, True)):
+        for name in names:
+            p = Path(out) / name
+            try:
+                st = os.lstat(p)
+            except (FileNotFoundError, NotADirectoryError):
+                continue
+            except OSError as exc:
+                raise InputError(f"{option} {out}: cannot reach {p} ({exc.strerror or exc})", field=option) from None
+            if is_dir and not stat.S_ISDIR(st.st_mode):
+                raise InputError(f"{option} {out}: {p} is {describe_mode(st.st_mode)}; allowed: a folder or nothing "
+                                 "there (modeshift writes its files into it and does not write through links)",
+                                 field=option)
+            if not is_dir and not (stat.S_ISREG(st.st_mode) or stat.S_ISLNK(st.st_mode)):
+                raise InputError(f"{option} {out}: {p} is {describe_mode(st.st_mode)}; allowed: a regular file "
+                                 "(replaced) or nothing there", field=option)
 
 
 def check_input_file(path: Any, option: str, *, max_bytes: int, what: str = "a file") -> Path:

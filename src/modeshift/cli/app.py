@@ -60,7 +60,7 @@ def run(
     Exit code: 0 the transition completed (status ok); 3 it did not (no_lockup, rolled_back, stalled;
     0 with --allow-incomplete); 1 the run failed numerically (failed, event_budget); 2 bad input.
     """
-    from ..fileio import check_output_dir, make_dir, write_text
+    from ..fileio import check_output_dir, check_output_entries, make_dir, write_text
     from ..metrics import EXTENDED_KEYS
     from ..simulate import INCOMPLETE_STATUSES, simulate, status_meaning
 
@@ -68,6 +68,7 @@ def run(
     check_controller(controller)
     if out is not None:
         check_output_dir(out, "--out")
+        check_output_entries(out, "--out", files=("trajectory.csv", "metrics.json"))
     sc = scenario_from_options(scenario, set_)
     res = simulate(sc, controller)
     ext = res.batch.extended

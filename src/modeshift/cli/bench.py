@@ -124,9 +124,11 @@ def bench_command(
 
     check_format(fmt)
     if out is not None:
-        from ..fileio import check_output_dir
+        from ..fileio import check_output_dir, check_output_entries
 
         check_output_dir(out, "--out")
+        check_output_entries(out, "--out", folders=("figures",), files=(
+            "leaderboard.json", "leaderboard.csv", "cases.csv", "leaderboard.html"))
     s = load_suite(suite)
     fams = s.select(_split(cases), quick=quick)
     entries = load_tuned(path=tuned) if tuned is not None else load_tuned()

@@ -113,12 +113,16 @@ def cycle_command(
     from rich.text import Text
 
     from ..cycle import FUEL_CORRECTION_METHOD, INCOMPLETE_STATUSES, load_trace, run_cycle
-    from ..fileio import check_output_dir, make_dir, write_bytes, write_text
+    from ..fileio import check_output_dir, check_output_entries, make_dir, write_bytes, write_text
 
     check_format(fmt)
     check_controller(controller)
     if out is not None:
+        from ..report.cycle import CYCLE_REPORT_FILES
+
         check_output_dir(out, "--out")
+        check_output_entries(out, "--out", files=("results.json", "transitions.csv", "trajectory.parquet",
+                                                  *CYCLE_REPORT_FILES))
     sc = scenario_from_options(scenario, set_)
     trace = load_trace(cycle)
     if trace.ignored_columns:

@@ -21,7 +21,12 @@ from ..fileio import make_dir, save_figure, write_text
 from ..metrics import JERK_LIMITS_M_S3
 from ..scenario import Scenario
 
-__all__ = ["write_cycle_report", "cycle_figures", "temperature_axis", "MODE_STYLE", "TRANSITION_LABELS"]
+__all__ = ["write_cycle_report", "cycle_figures", "temperature_axis", "MODE_STYLE", "TRANSITION_LABELS",
+           "CYCLE_REPORT_FILES"]
+
+CYCLE_REPORT_FILES = ("index.html", "cycle_speed_modes.png", "cycle_clutch_temperature.png",
+                      "cycle_jerk_histogram.png")
+"""The files :func:`write_cycle_report` writes into its folder."""
 
 MODE_STYLE: dict[int, tuple[str, str]] = {
     1: ("electric", "#ffffff"),
@@ -150,7 +155,7 @@ def cycle_figures(result: Any, temp_limit_C: float, outdir: Path) -> list[tuple[
     ax.set_ylabel("speed (km/h)")
     ax.set_xlim(0, t[-1])
     ax.set_title(f"{result.trace.name}: speed and modes ({result.controller} on {result.scenario})")
-    p = outdir / "cycle_speed_modes.png"
+    p = outdir / CYCLE_REPORT_FILES[1]
     save_figure(fig, p, dpi=110)
     plt.close(fig)
     files.append(("Speed trace and the driven speed; shaded: the modes the supervisor was in", p))
@@ -172,7 +177,7 @@ def cycle_figures(result: Any, temp_limit_C: float, outdir: Path) -> list[tuple[
     h1, l1 = a1.get_legend_handles_labels()
     h2, l2 = a2.get_legend_handles_labels()
     fig.legend(h1 + h2, l1 + l2, loc="outside right upper", fontsize=8)
-    p = outdir / "cycle_clutch_temperature.png"
+    p = outdir / CYCLE_REPORT_FILES[2]
     save_figure(fig, p, dpi=110)
     plt.close(fig)
     files.append(("Clutch plate temperature (lumped thermal model) and the battery's state of charge", p))
@@ -193,7 +198,7 @@ def cycle_figures(result: Any, temp_limit_C: float, outdir: Path) -> list[tuple[
     ax.set_ylabel("transitions")
     if ax.get_legend_handles_labels()[0]:
         fig.legend(fontsize=8, loc="outside lower center", ncol=3)
-    p = outdir / "cycle_jerk_histogram.png"
+    p = outdir / CYCLE_REPORT_FILES[3]
     save_figure(fig, p, dpi=110)
     plt.close(fig)
     files.append(("Largest |jerk| of each transition (from its start to 0.5 s after its end)", p))
@@ -245,6 +250,6 @@ def write_cycle_report(result: Any, scenario: Scenario, out: Path) -> Path:
             f"<h2>Figures</h2>{fig_html}"
             f"<h2>Transitions</h2><div class='wrap tall'><table id='transitions'><tr>{head}</tr>{body}</table></div>"
             "</body></html>")
-    p = out / "index.html"
+    p = out / CYCLE_REPORT_FILES[0]
     write_text(p, page)
     return p

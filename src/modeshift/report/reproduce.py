@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from ..experiments import Experiment, ExperimentResult, list_experiments, load_experiment, run_experiments, write_csv
-from ..fileio import check_output_dir, make_dir, write_text
+from ..fileio import check_output_dir, check_output_entries, make_dir, write_text
 from ..jsonio import dump_json
 from ..paper import TABLE1_TOLERANCE
 from .figures import FigureFile, make_figures
@@ -247,6 +247,8 @@ def reproduce(
     t0 = time.perf_counter()
     exps = _load(experiments, scenario)
     check_output_dir(out, "--out")
+    check_output_entries(out, "--out", folders=("figures",), files=(
+        "results.json", "index.html", "meta.json", *(f"{e.name}.csv" for e in exps)))
     make_dir(out, named_by_user=True)
     results = run_experiments(exps)
     used: set[str] = set()
