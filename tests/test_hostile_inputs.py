@@ -320,3 +320,78 @@ def test_unusable_entry_in_the_output_folder_is_refused_before_the_work(tmp_path
     line = r.output.strip().splitlines()[-1]
     assert entry in line and "allowed" in line, r.output
     assert sorted(os.listdir(out)) == [entry] and os.listdir(outside) == []
+
+
+# ---- a sweep folder whose manifest or chunks are links out of it ----------------------------------------------
+
+_SWEEP = """
+[grid]
+"controller.r_w2" = [1, 10]
+[monte_carlo]
+n = 4
+seed = 7
+"vehicle.mass_kg" = { normal = [2300, 150] }
+"""
+
+
+def _small_sweep(out):
+    import tomllib
+
+    from modeshift.sweep import parse_spec, run_sweep
+
+    spec = parse_spec(tomllib.loads(_SWEEP), text=_SWEEP)
+    run_sweep(spec, out, chunk=4)
+    return spec
+
+
+def test_sweep_manifest_that_is_a_link_out_of_the_folder_is_not_read(tmp_path):
+    """``manifest.json`` was read through a symbolic link: a sweep folder could make modeshift read, and resume
+    from, a file outside it. A link (or a FIFO) there is refused in one line naming the manifest."""
+    import os
+    import shutil
+
+    from modeshift.sweep import read_rows, run_sweep, store
+
+    ref = tmp_path / "ref"
+    spec = _small_sweep(ref)
+    out = tmp_path / "out"
+    shutil.copytree(ref, out)
+    (out / store.MANIFEST).unlink()
+    (out / store.MANIFEST).symlink_to(ref / store.MANIFEST)
+    for call in (lambda: read_rows(out), lambda: run_sweep(spec, out, resume=True)):
+        with pytest.raises(InputError) as e:
+            call()
+        _one_line(e, store.MANIFEST, "a symbolic link", "regular file")
+    (out / store.MANIFEST).unlink()
+    os.mkfifo(out / store.MANIFEST)
+    with pytest.raises(InputError) as e:
+        read_rows(out)
+    _one_line(e, store.MANIFEST, "FIFO")
+
+
+def test_sweep_chunk_that_is_a_link_out_of_the_folder_is_computed_again(tmp_path):
+    """A listed chunk that is a symbolic link to the same bytes outside the folder passed verification and was
+    read from outside; it is refused as not the sweep's file, computed again on resume, and the link replaced
+    (the file it pointed to untouched)."""
+    import shutil
+
+    from modeshift.sweep import read_rows, run_sweep, store
+
+    ref = tmp_path / "ref"
+    spec = _small_sweep(ref)
+    rows = read_rows(ref)
+    out = tmp_path / "out"
+    shutil.copytree(ref, out)
+    name = store.chunk_name(1)
+    keep = (ref / name).read_bytes()
+    (out / name).unlink()
+    (out / name).symlink_to(ref / name)
+    seen = []
+    partial = read_rows(out, notice=seen.append)
+    assert len(partial) == len(rows) - 4 and any("symbolic link" in n for n in seen), seen
+    s = run_sweep(spec, out, resume=True, notice=seen.append)
+    assert list(s.rejected) == [1] and s.complete
+    assert not (out / name).is_symlink() and (ref / name).read_bytes() == keep
+    import pandas as pd
+
+    pd.testing.assert_frame_equal(read_rows(out), rows, check_exact=True)

@@ -41,12 +41,14 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import re
+import stat
 from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
-from ..fileio import write_bytes
+from ..fileio import describe_mode, write_bytes
 from .lock import LOCK, OutputLock
 
 __all__ = ["MANIFEST", "MAX_MANIFEST_BYTES", "LOCK", "FORMAT", "META_KEY", "MAX_CHUNK", "MAX_CHUNKS",
@@ -309,22 +311,46 @@ def read_manifest(out: Path) -> dict[str, Any] | None:
         Sweep directory.
     """
     p = Path(out) / MANIFEST
-    if not p.exists():
-        return None
     where = str(p)
-    if not p.is_file():
-        raise InputError(f"{where}: not a file; allowed: the manifest modeshift sweep wrote", field=where)
-    size = p.stat().st_size
+    try:
+        st = os.lstat(p)
+    except FileNotFoundError:
+        return None
+    if not stat.S_ISREG(st.st_mode):  # a link is not followed: nothing outside the folder is read
+        raise InputError(f"{where}: is {describe_mode(st.st_mode)}; allowed: the manifest modeshift sweep wrote (a "
+                         "regular file)", field=where)
+    size = st.st_size
     limit = MAX_MANIFEST_BYTES
     if size > limit:
         raise InputError(f"{where}: {size} bytes; allowed: at most {limit} (a manifest of at most {MAX_CHUNKS} "
                          "chunks)", field=where)
     try:
-        m = json.loads(p.read_bytes().decode("utf-8"))
+        m = json.loads(_read_no_follow(p, limit + 1).decode("utf-8"))
+    except OSError as exc:
+        raise InputError(f"{where}: cannot be read ({exc.strerror or exc}); allowed: the manifest modeshift sweep "
+                         "wrote (a regular file)", field=where) from None
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputError(f"{where}: not valid JSON ({exc}); allowed: the manifest modeshift sweep wrote (restore "
                          "it, or run the sweep again into a new --out)", field=where) from None
     return validate_manifest(m, where)
+
+
+def _read_no_follow(path: Path, max_bytes: int) -> bytes:
+    """At most ``max_bytes`` of a regular file, opened without following a link or blocking on a FIFO."""
+    fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise OSError(0, "not a regular file")
+        chunks, left = [], max_bytes
+        while left > 0:
+            b = os.read(fd, min(left, 1 << 20))
+            if not b:
+                break
+            chunks.append(b)
+            left -= len(b)
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
 
 
 def write_manifest(out: Path, manifest: dict[str, Any]) -> None:
@@ -398,16 +424,18 @@ def read_chunk(out: Path, manifest: dict[str, Any], i: int, *, columns: list[str
     path = Path(out) / rec["file"]
     first, rows = chunk_rows(manifest, i)
     try:
-        st = path.stat()
+        st = os.lstat(path)
     except FileNotFoundError:
         raise ChunkError("missing") from None
-    if not path.is_file():
-        raise ChunkError("not a file")
+    if not stat.S_ISREG(st.st_mode):  # a link is not followed: nothing outside the folder is read
+        raise ChunkError(f"not the file the sweep wrote: it is {describe_mode(st.st_mode)}")
     if st.st_size != rec["bytes"]:
         what = "empty" if st.st_size == 0 else ("truncated" if st.st_size < rec["bytes"] else "overwritten")
         raise ChunkError(f"{what}: {st.st_size} bytes, the manifest recorded {rec['bytes']}")
-    with open(path, "rb") as f:
-        blob = f.read(rec["bytes"] + 1)
+    try:
+        blob = _read_no_follow(path, rec["bytes"] + 1)
+    except OSError as exc:
+        raise ChunkError(f"cannot be read ({exc.strerror or exc})") from None
     if len(blob) != rec["bytes"]:
         raise ChunkError(f"changed while read: {len(blob)} bytes, the manifest recorded {rec['bytes']}")
     if hashlib.sha256(blob).hexdigest() != rec["sha256"]:
