@@ -395,3 +395,24 @@ def test_sweep_chunk_that_is_a_link_out_of_the_folder_is_computed_again(tmp_path
     import pandas as pd
 
     pd.testing.assert_frame_equal(read_rows(out), rows, check_exact=True)
+
+
+# ---- a batch whose trajectories do not fit in memory ----------------------------------------------------------
+
+
+def test_batch_whose_trajectories_exceed_the_memory_is_refused_before_allocating(monkeypatch):
+    """simulate_batch allocated scenarios x samples x signals without a check: a large batch of long runs ended in
+    a MemoryError traceback, or in the kernel's OOM killer while numpy filled the arrays. It is refused in one line
+    with the size it would need; simulate_metrics, which keeps no samples, still runs it."""
+    from modeshift.cycle import checks
+    from modeshift.scenario import ScenarioBatch
+    from modeshift.simulate import simulate_batch, simulate_metrics
+
+    sc = modeshift.load_scenario("paper-2014")
+    batch, _ = ScenarioBatch.broadcast(sc, {"vehicle.mass_kg": np.linspace(2200.0, 2400.0, 4)})
+    assert simulate_batch(batch, "baseline").status == ["ok"] * 4
+    monkeypatch.setattr(checks, "physical_memory_bytes", lambda: 1 << 14)  # a machine of 16 KiB
+    with pytest.raises(InputError) as e:
+        simulate_batch(batch, "baseline")
+    _one_line(e, "batch: 4 scenarios x", "samples x", "GiB", "simulate_metrics")
+    assert simulate_metrics(batch, "baseline").status == ["ok"] * 4

@@ -120,12 +120,27 @@ def _check_run(batch: Any, controller: Any, strategy: Any, seed: Any) -> int | N
     return seed
 
 
+def _check_memory(B: int, N: int, n_signals: int) -> None:
+    """Refuse, before allocating, a batch whose kept samples (and their table) need more than half the memory."""
+    from ..cycle.checks import physical_memory_bytes
+
+    need = 2 * 8 * B * n_signals * (N + 1)  # the samples, and the trajectory table made of them
+    have = physical_memory_bytes()
+    if have and need > have // 2:
+        raise InputError(f"batch: {B:,} scenarios x {N:,} samples x {n_signals} signals kept need "
+                         f"{need / 2**30:.1f} GiB, this machine has {have / 2**30:.1f} GiB; allowed: at most half of "
+                         "the memory (fewer scenarios per batch, a longer sim.sample_time_s or a shorter "
+                         "sim.duration_s, or simulate_metrics, which keeps no samples)", field="batch")
+
+
 def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, energies: bool,
          seed: int | None) -> tuple[str, np.ndarray | None, np.ndarray | None, dict[str, np.ndarray],
                                     dict[str, np.ndarray], list[str], np.ndarray]:
     seed = _check_run(batch, controller, strategy, seed)
     Ts, N = _horizon(batch)
     B = batch.size
+    if record:
+        _check_memory(B, N, (loop.N_REC_ENERGY if energies else loop.N_REC) + loop.N_REC1)
     PP = PL.plant_parameters(batch)
     PS = np.zeros(B, PL.STATE_DTYPE)
     OUT = np.zeros(B, PL.OUT_DTYPE)
@@ -218,7 +233,8 @@ def simulate_batch(batch: ScenarioBatch, controller: str = "paper-mpc", strategy
         Before anything runs: ``batch`` not a :class:`~modeshift.scenario.ScenarioBatch`
         (or with arrays not of shape ``(B,)``), an unknown ``controller``, a ``strategy``
         built for another batch size or without ``reset``/``step``, a ``seed`` outside 0 to
-        2**31 - 1; while it runs: a Python strategy's :class:`~modeshift.signals.Command`
+        2**31 - 1, trajectories that would need more than half of the machine's memory
+        (scenarios x samples x signals kept); while it runs: a Python strategy's :class:`~modeshift.signals.Command`
         with a field not of shape ``(B,)`` or not of its kind
         (:func:`~modeshift.signals.check_command`), one line naming the field.
     """
