@@ -416,3 +416,22 @@ def test_batch_whose_trajectories_exceed_the_memory_is_refused_before_allocating
         simulate_batch(batch, "baseline")
     _one_line(e, "batch: 4 scenarios x", "samples x", "GiB", "simulate_metrics")
     assert simulate_metrics(batch, "baseline").status == ["ok"] * 4
+
+
+# ---- cycle CSV text ------------------------------------------------------------------------------------------
+
+
+def test_cycle_csv_text_that_is_not_text_or_has_python_digit_separators_is_refused():
+    """``parse_trace_csv(None)`` ended in an AttributeError traceback, text of any length was split in memory, and
+    "1_0" was read as 10 km/h (Python's float() takes digit separators; no CSV tool writes them)."""
+    from modeshift.cycle import CycleError, parse_trace_csv
+    from modeshift.cycle.traces import MAX_FILE_BYTES
+
+    t, v = parse_trace_csv("t_s,v_kmh\n0,0\n1,10\n", "ok.csv")
+    np.testing.assert_allclose(v, [0.0, 10 / 3.6])
+    for text, words in ((None, ["x.csv: got NoneType text"]), (b"t_s,v_kmh\n0,0\n", ["got bytes text"]),
+                        ("t_s,v_kmh\n0,0\n1,1_0\n", ["line 3: v_kmh = '1_0'; allowed: a number"]),
+                        ("t_s,v_kmh\n0,0\n" + "#" * MAX_FILE_BYTES, ["characters; allowed: at most"])):
+        with pytest.raises(CycleError) as e:
+            parse_trace_csv(text, "x.csv")
+        _one_line(e, *words)

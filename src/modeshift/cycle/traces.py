@@ -204,6 +204,8 @@ def _header(header: list[str], n: int, where: str) -> tuple[int, int, int, str, 
 
 def _number(cell: str, label: str, where: str, n: int) -> float:
     try:
+        if "_" in cell:  # Python's digit separators ("1_0" is 10) are no number of a CSV file
+            raise ValueError(cell)
         x = float(cell)
     except ValueError:
         raise _fail_row(where, n, f"{label} = {cell[:30]!r}; allowed: a number") from None
@@ -270,7 +272,16 @@ def parse_trace_csv(text: str, where: str) -> tuple[np.ndarray, np.ndarray]:
     Returns
     -------
     t_s, v_m_s : ndarray
+
+    Raises
+    ------
+    CycleError
+        Not a str, longer than :data:`MAX_FILE_BYTES` characters, or not a valid cycle.
     """
+    if not isinstance(text, str):
+        raise CycleError(f"{where}: got {type(text).__name__} text; allowed: a str (the CSV file's content)")
+    if len(text) > MAX_FILE_BYTES:
+        raise CycleError(f"{where}: {len(text):,} characters; allowed: at most {MAX_FILE_BYTES:,} (as a cycle file)")
     return _finish(_parse_lines(enumerate(text.removeprefix("\ufeff").splitlines(), start=1), where), where)[:2]
 
 
