@@ -435,3 +435,38 @@ def test_cycle_csv_text_that_is_not_text_or_has_python_digit_separators_is_refus
         with pytest.raises(CycleError) as e:
             parse_trace_csv(text, "x.csv")
         _one_line(e, *words)
+
+
+def test_fmu_set_real_with_one_bad_value_takes_none_of_them(paper_fmu, tmp_path):
+    """fmi2SetReal([omega_m, omega_e, T_dem], [500, NaN, 10]) returned fmi2Error but had already taken
+    omega_m = 500 rad/s, so the next sample ran on it. A call with one bad value now changes nothing."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(paper_fmu))
+    Ts = float(md.defaultExperiment.stepSize)
+    fs = []
+    for name in ("a", "b"):
+        f = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(paper_fmu), str(tmp_path / name)),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        f.instantiate()
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        fs.append(f)
+    a, b = fs
+    seq = {"a": [], "b": []}
+    for k in range(60):
+        for f in fs:
+            f.setReal(list(VR_IN.values()), [140.0, 60.0 + k, 50.0])
+        if k == 20:
+            with pytest.raises(FMICallException):
+                a.setReal(list(VR_IN.values()), [500.0, math.nan, 10.0])
+        for f, key in ((a, "a"), (b, "b")):
+            f.doStep(currentCommunicationPoint=k * Ts, communicationStepSize=Ts)
+            seq[key].append([*f.getReal(list(VR_OUT.values())), f.getInteger([VR_MODE])[0]])
+    for f in fs:
+        f.terminate()
+        f.freeInstance()
+    np.testing.assert_array_equal(np.array(seq["a"]), np.array(seq["b"]))

@@ -320,6 +320,17 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
     Instance *s = (Instance *)c;
     size_t i;
     if (!s || s->state == ST_TERMINATED) return fmi2Error;
+    for (i = 0; i < n; ++i) {  /* every value checked first: a call with one bad value takes none of them */
+        if (vr[i] <= 2) {
+            if (!input_ok(s, vr[i], v[i])) return fmi2Error;
+        } else if (!preal(&s->p, vr[i] >= 100 ? vr[i] - 100 : 1000u) || s->state == ST_STEP) {
+            logmsg(s, fmi2Error, "not a settable Real (parameters are fixed after initialisation)");
+            return fmi2Error;
+        } else if (!finite(v[i])) {
+            logmsg(s, fmi2Error, "a parameter: refused (allowed: a finite number within its min/max)");
+            return fmi2Error;
+        }
+    }
     for (i = 0; i < n; ++i) {
         ms_real *q;
         switch (vr[i]) {
