@@ -42,6 +42,17 @@ def _widgets() -> tuple[type, type]:
 _WIDGETS: tuple[type, type] | None = None
 
 
+def _held() -> Any:
+    """Hold the session's model changes and send them as one message when the block ends.
+
+    Without it each change (the box's text, each source, the table, the run line) is a message
+    of its own, and the browser lays out and repaints the plots after each of them.
+    """
+    import panel as pn
+
+    return pn.io.hold()
+
+
 def _table_html(rows: list[list[str]], table_id: str, colours: list[str] | None = None) -> str:
     head, *body = rows
     th = "".join(
@@ -165,7 +176,8 @@ class StudioPage:
 
         if self._syncing:
             return
-        self.texts[spec.key].value = format_value(slider_to_value(spec, position))
+        with _held():  # the box's new text, the run and the redraw go to the browser as one message
+            self.texts[spec.key].value = format_value(slider_to_value(spec, position))
 
     def _on_strategies(self, event: Any) -> None:
         self.controllers = list(event.new)
@@ -208,6 +220,10 @@ class StudioPage:
 
     def refresh(self) -> None:
         """Read every control, validate as ``modeshift run --set`` does, run and redraw; or show the error."""
+        with _held():
+            self._refresh()
+
+    def _refresh(self) -> None:
         from ..errors import InputError
         from .controls import value_to_slider
         from .results import metrics_table, run_view
