@@ -403,21 +403,30 @@ def test_page_in_headless_chromium(tmp_path):
             ctx = browser.new_context(viewport={"width": 1600, "height": 1150})
             page = ctx.new_page()
             page.set_default_timeout(45000)
+            patches: list[str] = []  # the server's document changes, one message each
+            page.on("websocket", lambda ws: ws.on(
+                "framereceived", lambda f: patches.append(f) if isinstance(f, str) and "PATCH-DOC" in f else None))
             page.goto(url)
             page.wait_for_selector("#ms-metrics")
             phase("page loaded")
             first = _runs(page)
 
             # a slider moved by the keyboard re-runs the view with the value it stands for
+            page.wait_for_timeout(300)
+            patches.clear()
             handle = page.locator(".ms-controller-r_w2-slider .noUi-handle")
             handle.focus()
             handle.press("ArrowRight")
             expect_text = format_value(float(f"{10 ** (np.log10(4.0) + 0.01):.4g}"))
             box = page.locator(".ms-controller-r_w2-text input")
             deadline = time.monotonic() + 30
-            while box.input_value() != expect_text and time.monotonic() < deadline:
+            while (box.input_value() != expect_text or _runs(page) != first + 1) and time.monotonic() < deadline:
                 page.wait_for_timeout(50)
-            assert box.input_value() == expect_text
+            assert box.input_value() == expect_text and _runs(page) == first + 1
+            page.wait_for_timeout(300)
+            # the box's text, the new curves, the table and the run line came as one message: one layout
+            # and repaint in the browser, not one per change
+            assert len(patches) == 1, len(patches)
             phase("slider moved")
 
             # r_w2 = 10: the table shows what `modeshift run --set controller.r_w2=10 --format json` gives
