@@ -17,21 +17,9 @@ static ms_real plan_slip(ms_real e0, ms_real ed0, ms_real e_end, ms_real T, ms_r
 MS_SHARED void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real wm_in, ms_real we_in,
                            ms_real t, ms_real tau_in, ms_real Td, int mode, int est_on)
 {
-    ms_real *ls = c->ls;
-    ms_real *wk = c->wk;
-    ms_real wm = wk[W_X + 2];
-    ms_real we = wk[W_X + 3];
-    ms_real eps = wm - we;
-    (void)sp;
-    (void)wm_in;
-    (void)we_in;
-    (void)t;
-    (void)tau_in;
-    (void)Td;
-    (void)mode;
-    (void)est_on;
+    MS_COORD_STEP_HEAD
     ms_real Ts = lp[P_TS];
-    ms_real tau, T, e_now, e_next, ed_des, cap, Tc_hat, T_m, a_m;
+    ms_real tau, T, e_now, e_next, ed_des, cap, Tc_hat, T_m, a_m, T_e;
     if (ls[LFPLANNED] == 0) {  /* mode-3 entry: plan the slip */
         ms_real e0 = eps;
         ms_real ed0 = (wk[W_X] - wk[W_X + 1]) / Ts;
@@ -55,30 +43,13 @@ MS_SHARED void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *l
     Tc_hat = k_clutch_signed(k_clutch_mean(lp, ls, cap), eps);
     T_m = k_demand_tracking_motor(lp, Td, Tc_hat, wk[W_R], wm, lp[LFKV]);
     a_m = k_motor_accel(lp, wm, T_m + Tc_hat);
-    ls[L_CALLED] = 1;
-    wk[W_U] = T_m;
-    wk[W_U + 1] = k_clutch_signed(cap, eps);
-    wk[W_U + 2] = lp[P_JE] * (a_m - ed_des) + lp[P_BE] * we + Tc_hat;  /* (5) engine side */
+    T_e = lp[P_JE] * (a_m - ed_des) + lp[P_BE] * we + Tc_hat;  /* (5) engine side */
+    k_law_output(ls, wk, T_m, k_clutch_signed(cap, eps), T_e);
 }
 
 MS_SHARED void ms_law_commit(ms_controller *c, const ms_real *lp)
 {
-    ms_real *ls = c->ls;
-    const ms_real *cmd = c->cmd;
-    ls[L_CALLED] = 0;
-    k_clutch_commit(lp, ls, cmd[C_TC]);
+    k_law_commit_end(c, lp);
 }
 
-MS_SHARED void ms_law_reset(ms_controller *c, const ms_real *lp)
-{
-    int i;
-    (void)lp;
-    for (i = 0; i < MS_N_LS; ++i) c->ls[i] = 0;
-}
-
-MS_SHARED int ms_law_design_means(ms_controller *c, const ms_real *lp)
-{
-    (void)c;
-    (void)lp;
-    return 0;
-}
+MS_LAW_ZERO_RESET_NO_MEANS

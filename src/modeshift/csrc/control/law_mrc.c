@@ -5,19 +5,7 @@
 MS_SHARED void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real wm_in, ms_real we_in,
                            ms_real t, ms_real tau_in, ms_real Td, int mode, int est_on)
 {
-    ms_real *ls = c->ls;
-    ms_real *wk = c->wk;
-    ms_real wm = wk[W_X + 2];
-    ms_real we = wk[W_X + 3];
-    ms_real eps = wm - we;
-    (void)sp;
-    (void)wm_in;
-    (void)we_in;
-    (void)t;
-    (void)tau_in;
-    (void)Td;
-    (void)mode;
-    (void)est_on;
+    MS_COORD_STEP_HEAD
     ms_real wr = wk[W_R];
     ms_real cap = ms_min(lp[MRRATE] * lp[P_TS] * ls[MRCNT], lp[P_CAP]);  /* ramp from the mode-3 entry */
     ms_real Tc_hat, wr1, e_m, e_e, ff_m, ff_e, T_m, T_e;
@@ -38,10 +26,7 @@ MS_SHARED void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *l
     ls[MRTHAT] = Tc_hat;
     ls[MRTM] = T_m;
     ls[MRTE] = T_e;
-    ls[L_CALLED] = 1;
-    wk[W_U] = T_m;
-    wk[W_U + 1] = k_clutch_signed(cap, eps);
-    wk[W_U + 2] = T_e;
+    k_law_output(ls, wk, T_m, k_clutch_signed(cap, eps), T_e);
 }
 
 MS_SHARED void ms_law_commit(ms_controller *c, const ms_real *lp)
@@ -59,21 +44,8 @@ MS_SHARED void ms_law_commit(ms_controller *c, const ms_real *lp)
         }
         ls[MRZM] += ls[MREM];
         ls[MRZE] += ls[MREE];
-        ls[L_CALLED] = 0;
     }
-    k_clutch_commit(lp, ls, cmd[C_TC]);
+    k_law_commit_end(c, lp);
 }
 
-MS_SHARED void ms_law_reset(ms_controller *c, const ms_real *lp)
-{
-    int i;
-    (void)lp;
-    for (i = 0; i < MS_N_LS; ++i) c->ls[i] = 0;
-}
-
-MS_SHARED int ms_law_design_means(ms_controller *c, const ms_real *lp)
-{
-    (void)c;
-    (void)lp;
-    return 0;
-}
+MS_LAW_ZERO_RESET_NO_MEANS

@@ -26,22 +26,6 @@ MS_SHARED void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *l
     }
 }
 
-MS_SHARED void ms_law_commit(ms_controller *c, const ms_real *lp)
-{
-    (void)c;
-    (void)lp;
-}
+MS_LAW_NO_COMMIT
 
-MS_SHARED int ms_law_design_means(ms_controller *c, const ms_real *lp)
-{
-    (void)c;
-    (void)lp;
-    return 0;
-}
-
-MS_SHARED void ms_law_reset(ms_controller *c, const ms_real *lp)
-{
-    int i;
-    (void)lp;
-    for (i = 0; i < MS_N_LS; ++i) c->ls[i] = 0;
-}
+MS_LAW_ZERO_RESET_NO_MEANS

@@ -6,19 +6,7 @@
 MS_SHARED void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *lp, ms_real wm_in, ms_real we_in,
                            ms_real t, ms_real tau_in, ms_real Td, int mode, int est_on)
 {
-    ms_real *ls = c->ls;
-    ms_real *wk = c->wk;
-    ms_real wm = wk[W_X + 2];
-    ms_real we = wk[W_X + 3];
-    ms_real eps = wm - we;
-    (void)sp;
-    (void)wm_in;
-    (void)we_in;
-    (void)t;
-    (void)tau_in;
-    (void)Td;
-    (void)mode;
-    (void)est_on;
+    MS_COORD_STEP_HEAD
     ms_real cap, Tc_hat, T_m, a_m, e, v;
     if (mode == MODE_SPEEDUP) {
         cap = 0;  /* mode 2: clutch open */
@@ -33,10 +21,7 @@ MS_SHARED void ms_law_step(ms_controller *c, const ms_real *sp, const ms_real *l
     v = lp[P_JE] * a_m + lp[P_BE] * we + Tc_hat + lp[SYKP] * e + ls[SYLI];  /* (5) engine side, ff + PI */
     ls[SYLV] = v;
     ls[SYLE] = e;
-    ls[L_CALLED] = 1;
-    wk[W_U] = T_m;
-    wk[W_U + 1] = k_clutch_signed(cap, eps);
-    wk[W_U + 2] = v;
+    k_law_output(ls, wk, T_m, k_clutch_signed(cap, eps), v);
 }
 
 MS_SHARED void ms_law_commit(ms_controller *c, const ms_real *lp)
@@ -46,21 +31,8 @@ MS_SHARED void ms_law_commit(ms_controller *c, const ms_real *lp)
     if (ls[L_CALLED] != 0) {  /* back-calculation anti-windup on the final engine command */
         ms_real Ts = lp[P_TS];
         ls[SYLI] += Ts * (lp[SYKI] * ls[SYLE] + lp[SYKAW] * (cmd[C_TE] - ls[SYLV]));
-        ls[L_CALLED] = 0;
     }
-    k_clutch_commit(lp, ls, cmd[C_TC]);
+    k_law_commit_end(c, lp);
 }
 
-MS_SHARED void ms_law_reset(ms_controller *c, const ms_real *lp)
-{
-    int i;
-    (void)lp;
-    for (i = 0; i < MS_N_LS; ++i) c->ls[i] = 0;
-}
-
-MS_SHARED int ms_law_design_means(ms_controller *c, const ms_real *lp)
-{
-    (void)c;
-    (void)lp;
-    return 0;
-}
+MS_LAW_ZERO_RESET_NO_MEANS

@@ -40,4 +40,38 @@ static inline ms_real k_demand_tracking_motor(const ms_real *lp, ms_real Td, ms_
     return Td - Tc_hat + lp[P_JM] * k_v * (w_ref - wm);
 }
 
+
+/* the head of every law's step: its memory, the sample's scratch, the filtered speeds and slip from the
+ * estimate; the step's arguments not every law reads marked used.  A macro: it declares the step's locals. */
+#define MS_COORD_STEP_HEAD           \
+    ms_real *ls = c->ls;             \
+    ms_real *wk = c->wk;             \
+    ms_real wm = wk[W_X + 2];        \
+    ms_real we = wk[W_X + 3];        \
+    ms_real eps = wm - we;           \
+    (void)sp;                        \
+    (void)wm_in;                     \
+    (void)we_in;                     \
+    (void)t;                         \
+    (void)tau_in;                    \
+    (void)Td;                        \
+    (void)mode;                      \
+    (void)est_on;
+
+/* the tail of every law's step: the sample's commands (motor, clutch, engine), the step marked taken */
+static inline void k_law_output(ms_real *ls, ms_real *wk, ms_real T_m, ms_real T_c, ms_real T_e)
+{
+    ls[L_CALLED] = 1;
+    wk[W_U] = T_m;
+    wk[W_U + 1] = T_c;
+    wk[W_U + 2] = T_e;
+}
+
+/* the tail of every law's commit: the step's mark cleared, the clutch actuator's model fed the final command */
+static inline void k_law_commit_end(ms_controller *c, const ms_real *lp)
+{
+    c->ls[L_CALLED] = 0;
+    k_clutch_commit(lp, c->ls, c->cmd[C_TC]);
+}
+
 #endif

@@ -60,4 +60,30 @@ MS_SHARED void ms_law_reset(ms_controller *c, const ms_real *lp);
 MS_SHARED void ms_law_commit(ms_controller *c, const ms_real *lp);
 MS_SHARED int ms_law_design_means(ms_controller *c, const ms_real *lp);
 
+
+/* the definitions a law without its own: a commit that keeps nothing (MS_LAW_NO_COMMIT), a reset that zeroes the
+ * law's memory and no design means (MS_LAW_ZERO_RESET_NO_MEANS).  Macros: they define the law's functions;
+ * written at file scope without a semicolon. */
+#define MS_LAW_NO_COMMIT                                             \
+    MS_SHARED void ms_law_commit(ms_controller *c, const ms_real *lp) \
+    {                                                                \
+        (void)c;                                                     \
+        (void)lp;                                                    \
+    }
+
+#define MS_LAW_ZERO_RESET_NO_MEANS                                     \
+    MS_SHARED void ms_law_reset(ms_controller *c, const ms_real *lp)   \
+    {                                                                  \
+        int i;                                                         \
+        (void)lp;                                                      \
+        for (i = 0; i < MS_N_LS; ++i) c->ls[i] = 0;                    \
+    }                                                                  \
+                                                                       \
+    MS_SHARED int ms_law_design_means(ms_controller *c, const ms_real *lp) \
+    {                                                                  \
+        (void)c;                                                       \
+        (void)lp;                                                      \
+        return 0;                                                      \
+    }
+
 #endif
