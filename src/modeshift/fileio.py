@@ -35,7 +35,7 @@ from .errors import InputError
 __all__ = ["MAX_TUNED_BYTES", "MAX_TEXT_INPUT_BYTES", "WriteError", "describe_mode", "check_output_file",
            "check_output_dir", "check_output_entries", "check_input_file", "read_input_bytes", "make_dir",
            "write_bytes", "write_text",
-           "save_figure"]
+           "read_fd_at_most", "save_figure"]
 
 MAX_TUNED_BYTES = 1 << 20
 """Largest existing file a command reads before it rewrites it (``calibrate --cost ... --write``): 1 MiB."""
@@ -244,6 +244,36 @@ def check_input_file(path: Any, option: str, *, max_bytes: int, what: str = "a f
     return p
 
 
+def read_fd_at_most(fd: int, n_bytes: int) -> bytes:
+    """At most ``n_bytes`` from the open file ``fd``, read in pieces of up to 1 MiB until its end.
+
+    Parameters
+    ----------
+    fd : int
+        A file descriptor open for reading.
+    n_bytes : int
+        The most bytes read.
+
+    Returns
+    -------
+    bytes
+        What was read (shorter than ``n_bytes`` when the file ends first).
+
+    Raises
+    ------
+    OSError
+        A read failed.
+    """
+    chunks, left = [], n_bytes
+    while left > 0:
+        b = os.read(fd, min(left, 1 << 20))
+        if not b:
+            break
+        chunks.append(b)
+        left -= len(b)
+    return b"".join(chunks)
+
+
 def read_input_bytes(path: Any, option: str, *, max_bytes: int, what: str = "a file") -> bytes:
     """The bytes of an input file, checked as :func:`check_input_file` (and again on the open file).
 
@@ -273,19 +303,12 @@ def read_input_bytes(path: Any, option: str, *, max_bytes: int, what: str = "a f
         if not stat.S_ISREG(st.st_mode):
             raise InputError(f"{option}: {p}: is not a regular file (it is {describe_mode(st.st_mode)}); allowed: "
                              f"{allowed}", field=option)
-        chunks, left = [], max_bytes + 1
-        while left > 0:
-            b = os.read(fd, min(left, 1 << 20))
-            if not b:
-                break
-            chunks.append(b)
-            left -= len(b)
+        blob = read_fd_at_most(fd, max_bytes + 1)
     except OSError as exc:
         raise InputError(f"{option}: {p}: cannot be read ({exc.strerror or exc}); allowed: {allowed}",
                          field=option) from None
     finally:
         os.close(fd)
-    blob = b"".join(chunks)
     if len(blob) > max_bytes:
         raise InputError(f"{option}: {p}: has more than {max_bytes} bytes; allowed: {allowed}", field=option)
     return blob

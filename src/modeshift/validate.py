@@ -137,10 +137,7 @@ def check_array(value: Any, name: str, *, shape: tuple[int | None, ...], kind: s
         elif dk == "f":
             with np.errstate(invalid="ignore"):
                 bad = ~np.isfinite(arr) | (arr != np.round(arr)) | (np.abs(arr) >= 2**62)
-            if bad.any():
-                idx = tuple(int(i) for i in np.argwhere(bad)[0]) if arr.ndim else ()
-                at = f" at {list(idx)}" if idx else ""
-                raise InputError(f"{name}: got {float(arr[idx])!r}{at}; allowed: {allowed}", field=name)
+            _refuse_first(bad, arr, name, allowed, float)
             out = _c(arr, np.int64)
         else:
             raise InputError(f"{name}: got {got}; allowed: {allowed}", field=name)
@@ -150,25 +147,28 @@ def check_array(value: Any, name: str, *, shape: tuple[int | None, ...], kind: s
             bad |= np.isnan(out)  # NaN is in no range (unless allowed)
         if allow_nan:
             bad &= ~np.isnan(out)
-        if lo is not None:
-            bad |= out < lo
-        if hi is not None:
-            bad |= out > hi
-        if bad.any():
-            idx = tuple(int(i) for i in np.argwhere(bad)[0]) if out.ndim else ()
-            at = f" at {list(idx)}" if idx else ""
-            raise InputError(f"{name}: got {float(out[idx])!r}{at}; allowed: {allowed}", field=name)
+        _refuse_first(_outside(out, lo, hi, bad), out, name, allowed, float)
     elif kind == "int" and (lo is not None or hi is not None):
-        bad = np.zeros(out.shape, dtype=bool)
-        if lo is not None:
-            bad |= out < lo
-        if hi is not None:
-            bad |= out > hi
-        if bad.any():
-            idx = tuple(int(i) for i in np.argwhere(bad)[0]) if out.ndim else ()
-            at = f" at {list(idx)}" if idx else ""
-            raise InputError(f"{name}: got {int(out[idx])}{at}; allowed: {allowed}", field=name)
+        _refuse_first(_outside(out, lo, hi, np.zeros(out.shape, dtype=bool)), out, name, allowed, int)
     return out
+
+
+def _outside(arr: np.ndarray, lo: float | None, hi: float | None, bad: np.ndarray) -> np.ndarray:
+    """``bad`` with the entries of ``arr`` below ``lo`` or above ``hi`` (each bound if given) marked too."""
+    if lo is not None:
+        bad |= arr < lo
+    if hi is not None:
+        bad |= arr > hi
+    return bad
+
+
+def _refuse_first(bad: np.ndarray, arr: np.ndarray, name: str, allowed: str, as_number: type) -> None:
+    """:class:`InputError` naming the first entry of ``arr`` marked in ``bad`` (shown as ``as_number``), if any."""
+    if bad.any():
+        idx = tuple(int(i) for i in np.argwhere(bad)[0]) if arr.ndim else ()
+        at = f" at {list(idx)}" if idx else ""
+        got = repr(float(arr[idx])) if as_number is float else str(int(arr[idx]))
+        raise InputError(f"{name}: got {got}{at}; allowed: {allowed}", field=name)
 
 
 def check_int(value: Any, name: str, *, lo: int, hi: int, none_ok: bool = False) -> int | None:

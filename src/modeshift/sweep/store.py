@@ -48,7 +48,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
-from ..fileio import describe_mode, write_bytes
+from ..fileio import describe_mode, read_fd_at_most, write_bytes
 from .lock import LOCK, OutputLock
 
 __all__ = ["MANIFEST", "MAX_MANIFEST_BYTES", "LOCK", "FORMAT", "META_KEY", "MAX_CHUNK", "MAX_CHUNKS",
@@ -341,14 +341,7 @@ def _read_no_follow(path: Path, max_bytes: int) -> bytes:
     try:
         if not stat.S_ISREG(os.fstat(fd).st_mode):
             raise OSError(0, "not a regular file")
-        chunks, left = [], max_bytes
-        while left > 0:
-            b = os.read(fd, min(left, 1 << 20))
-            if not b:
-                break
-            chunks.append(b)
-            left -= len(b)
-        return b"".join(chunks)
+        return read_fd_at_most(fd, max_bytes)
     finally:
         os.close(fd)
 
