@@ -22,8 +22,8 @@ Variables (value references in brackets):
 
 Timing: the FMU is a sampled controller of period ``T_s`` (``DefaultExperiment/stepSize``) that takes
 communication steps of any size (``canHandleVariableCommunicationStepSize = true``).  Its samples fire at
-``t_k = t_0 + k T_s``: a step ``[t, t + h)`` runs each sample whose instant it contains -- the one at ``t``
-from the inputs set at ``t`` (computed when the outputs are first read, again if the inputs are set again),
+``t_k = t_0 + k T_s``: a step ``[t, t + h)`` runs each sample whose instant it contains -- the one at
+``t`` from the inputs set at ``t`` (computed when the outputs are first read, again if the inputs are set again),
 those strictly inside from the same inputs (held over the step, FMI 2.0's rule) -- and a step that ends between
 two instants runs none there (the outputs hold the last command).  ``currentCommunicationPoint`` must continue
 the previous step; instants within ``1e-6 T_s`` of a communication point count as at it.  Non-finite or
