@@ -105,24 +105,27 @@ def check_array(value: Any, name: str, *, shape: tuple[int | None, ...], kind: s
     """
     if kind not in _KINDS:
         raise ValueError(f"kind: got {kind!r}; allowed: {', '.join(_KINDS)}")
-    allowed = f"an array of shape {_shape_text(shape)} of {_KINDS[kind]}"
-    if what:
-        allowed += f", {what}"
-    if lo is not None or hi is not None:
-        allowed += f", each in [{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
-    elif finite:
-        allowed += ", each finite" + (" or NaN" if allow_nan else "")
+
+    def allowed() -> str:  # built only for a message: the checks of a valid array cost no string formatting
+        text = f"an array of shape {_shape_text(shape)} of {_KINDS[kind]}"
+        if what:
+            text += f", {what}"
+        if lo is not None or hi is not None:
+            text += f", each in [{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
+        elif finite:
+            text += ", each finite" + (" or NaN" if allow_nan else "")
+        return text
+
     try:
         arr = np.asarray(value)
     except (ValueError, TypeError, OverflowError):  # ragged nesting and the like
-        raise InputError(f"{name}: got {describe(value)}; allowed: {allowed}", field=name) from None
-    got = describe(arr)
+        raise InputError(f"{name}: got {describe(value)}; allowed: {allowed()}", field=name) from None
     if not _fits(arr.shape, tuple(shape)):
-        raise InputError(f"{name}: got {got}; allowed: {allowed}", field=name)
+        raise InputError(f"{name}: got {describe(arr)}; allowed: {allowed()}", field=name)
     dk = arr.dtype.kind
     if kind == "float":
         if dk not in "iuf":
-            raise InputError(f"{name}: got {got}; allowed: {allowed}", field=name)
+            raise InputError(f"{name}: got {describe(arr)}; allowed: {allowed()}", field=name)
         out = _c(arr, np.float64)
     elif kind == "bool":
         if dk == "b":
@@ -130,7 +133,7 @@ def check_array(value: Any, name: str, *, shape: tuple[int | None, ...], kind: s
         elif dk in "iu" and np.all((arr == 0) | (arr == 1)):
             out = _c(arr != 0, np.bool_)
         else:
-            raise InputError(f"{name}: got {got}; allowed: {allowed}", field=name)
+            raise InputError(f"{name}: got {describe(arr)}; allowed: {allowed()}", field=name)
     else:
         if dk in "iu":
             out = _c(arr, np.int64)
@@ -140,7 +143,7 @@ def check_array(value: Any, name: str, *, shape: tuple[int | None, ...], kind: s
             _refuse_first(bad, arr, name, allowed, float)
             out = _c(arr, np.int64)
         else:
-            raise InputError(f"{name}: got {got}; allowed: {allowed}", field=name)
+            raise InputError(f"{name}: got {describe(arr)}; allowed: {allowed()}", field=name)
     if kind == "float" and (finite or lo is not None or hi is not None):
         bad = ~np.isfinite(out) if finite else np.zeros(out.shape, dtype=bool)
         if lo is not None or hi is not None:
@@ -162,13 +165,13 @@ def _outside(arr: np.ndarray, lo: float | None, hi: float | None, bad: np.ndarra
     return bad
 
 
-def _refuse_first(bad: np.ndarray, arr: np.ndarray, name: str, allowed: str, as_number: type) -> None:
+def _refuse_first(bad: np.ndarray, arr: np.ndarray, name: str, allowed: Any, as_number: type) -> None:
     """:class:`InputError` naming the first entry of ``arr`` marked in ``bad`` (shown as ``as_number``), if any."""
     if bad.any():
         idx = tuple(int(i) for i in np.argwhere(bad)[0]) if arr.ndim else ()
         at = f" at {list(idx)}" if idx else ""
         got = repr(float(arr[idx])) if as_number is float else str(int(arr[idx]))
-        raise InputError(f"{name}: got {got}{at}; allowed: {allowed}", field=name)
+        raise InputError(f"{name}: got {got}{at}; allowed: {allowed()}", field=name)
 
 
 def check_int(value: Any, name: str, *, lo: int, hi: int, none_ok: bool = False) -> int | None:
