@@ -21,12 +21,14 @@ run (the comparison the figures quote as "from"):
     resident memory (``ru_maxrss``) minus its resident memory before the run.
 ``cli``
     ``modeshift run --scenario paper-2014 --controller paper-mpc`` end to end (process start to
-    exit), warm numba cache, median; and the first run with an empty numba cache
-    (``NUMBA_CACHE_DIR`` set to a fresh folder: every kernel compiled, as after an install).
+    exit), warm, median; and the first run after an install: the package copied without its bytecode
+    caches (``__pycache__``), so that the run compiles every module of modeshift it imports, as the first run
+    of an editable install does (and, for an older checkout that compiled kernels at run time, with an empty
+    ``NUMBA_CACHE_DIR``).
 ``start``
     ``import modeshift`` in a fresh process (warm cache, median); and the first use of the plant
-    alone with an empty numba cache: a process that imports modeshift, resets a ``Plant`` and steps
-    it 100 samples (the C plant compiled at install needs no compilation at run time).
+    alone after an install (as ``cli``'s first run): a process that imports modeshift, resets a ``Plant`` and
+    steps it 100 samples (the C plant compiled at install needs no compilation at run time).
 
 Usage::
 
@@ -35,7 +37,7 @@ Usage::
 
 Targets: ``one`` <= 0.1 ms and ``simulate`` (with its DataFrame) <= 0.3 ms; ``batch`` >= 250,000/s on 2 cores
 and 100k not slower per transition than 10k; ``constrained`` >= 10,000/s; ``memory`` <= 1 GB; ``cli`` warm
-<= 0.6 s, first run < 15 s; ``start``: the plant's first use < 5 s.
+<= 0.6 s, first run <= 2 s; ``start``: the plant's first use < 5 s.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -53,7 +56,7 @@ from pathlib import Path
 HERE_SRC = Path(__file__).resolve().parents[1] / "src"
 TARGETS = {"one_ms": ("<=", 0.1), "simulate_ms": ("<=", 0.3), "batch_10k_per_s": (">=", 250_000),
            "batch_100k_per_s": (">=", 250_000), "constrained_per_s": (">=", 10_000), "memory_MB": ("<=", 1000),
-           "cli_warm_s": ("<=", 0.6), "cli_first_s": ("<", 15.0), "plant_first_s": ("<", 5.0)}
+           "cli_warm_s": ("<=", 0.6), "cli_first_s": ("<=", 2.0), "plant_first_s": ("<", 5.0)}
 
 PLANT_FIRST = ("import numpy as np, modeshift; from modeshift.plant import Plant; "
                "from modeshift.scenario import ScenarioBatch; from modeshift.signals import Command; "
@@ -149,15 +152,24 @@ def _median_wall(cmd: list[str], env: dict[str, str], repeats: int) -> float:
 
 
 def _first_wall(cmd: list[str], env: dict[str, str]) -> float:
-    """Wall time of ``cmd`` with an empty numba cache (``NUMBA_CACHE_DIR`` a fresh folder)."""
-    with tempfile.TemporaryDirectory() as cache:
+    """Wall time of ``cmd`` as the first run after an install.
+
+    The package under ``env["PYTHONPATH"]`` is copied without its ``__pycache__`` folders (every module of it
+    compiled to bytecode by the run), and ``NUMBA_CACHE_DIR`` is a fresh folder (for a checkout with kernels
+    compiled at run time).
+    """
+    with tempfile.TemporaryDirectory() as tmp:
+        fresh = Path(tmp) / "src"
+        shutil.copytree(Path(env["PYTHONPATH"]) / "modeshift", fresh / "modeshift",
+                        ignore=shutil.ignore_patterns("__pycache__"))
+        first = dict(env, PYTHONPATH=str(fresh), NUMBA_CACHE_DIR=str(Path(tmp) / "numba"))
         t = time.perf_counter()
-        subprocess.run(cmd, env=dict(env, NUMBA_CACHE_DIR=cache), capture_output=True, check=True)
+        subprocess.run(cmd, env=first, capture_output=True, check=True)
         return time.perf_counter() - t
 
 
 def cli(src: Path, repeats: int) -> dict[str, float]:
-    """``modeshift run`` end to end, warm cache (median) and first run with an empty cache."""
+    """``modeshift run`` end to end, warm (median) and its first run after an install."""
     e = dict(os.environ, PYTHONPATH=str(src))
     with tempfile.TemporaryDirectory() as out:
         # the console script's entry point (``modeshift.cli:app``), the same in both layouts
@@ -167,7 +179,7 @@ def cli(src: Path, repeats: int) -> dict[str, float]:
 
 
 def start(src: Path, repeats: int) -> dict[str, float]:
-    """``import modeshift`` (warm, median) and the plant's first use with an empty numba cache."""
+    """``import modeshift`` (warm, median) and the plant's first use after an install."""
     e = dict(os.environ, PYTHONPATH=str(src))
     return {"import_s": _median_wall([sys.executable, "-c", "import modeshift"], e, repeats),
             "plant_first_s": _first_wall([sys.executable, "-c", PLANT_FIRST], e)}
