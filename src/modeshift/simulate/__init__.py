@@ -42,6 +42,7 @@ from .results import (
     Result,
     status_meaning,
 )
+from .store import CHUNK_SCENARIOS, COMPACT_MIN_BATCH, PRECISIONS, CompactStore, DenseStore
 
 __all__ = [
     "BatchResult", "MetricsResult", "Result", "SimulationError", "simulate", "simulate_batch", "simulate_metrics",
@@ -153,9 +154,9 @@ def _nan(shape: tuple[int, ...]) -> np.ndarray:
     return a
 
 
-def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, energies: bool,
-         seed: int | None) -> tuple[str, np.ndarray | None, np.ndarray | None, dict[str, np.ndarray],
-                                    dict[str, np.ndarray], list[str], np.ndarray, tuple[float, int]]:
+def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, energies: bool, seed: int | None,
+         precision: str = "float64") -> tuple[str, DenseStore | CompactStore | None, dict[str, np.ndarray],
+                                              dict[str, np.ndarray], list[str], np.ndarray, tuple[float, int]]:
     seed = _check_run(batch, controller, strategy, seed)
     Ts, N = _horizon(batch)
     B = batch.size
@@ -163,12 +164,23 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
         _check_memory(B, N, (loop.N_REC_ENERGY if energies else loop.N_REC) + loop.N_REC1)  # before any allocation
     pre = prepared(batch, controller if strategy is None else None)
     PP, DRV, sos = pre.PP, pre.DRV, pre.sos
-    PS = np.zeros(B, PL.STATE_DTYPE)
     seed_ = int(batch["sensors.seed"]) if seed is None else int(seed)
     nrec = loop.N_REC_ENERGY if energies else loop.N_REC
-    REC = _nan((B, nrec, N)) if record else np.zeros((1, nrec, 1))
-    REC1 = _nan((B, loop.N_REC1, N + 1)) if record else np.zeros((1, loop.N_REC1, 1))
-    MSt = np.zeros(B, MS.STATE_DTYPE)
+    # a large batch's trajectories kept compactly (.store), a built-in strategy's run in chunks of scenarios; a
+    # strategy written in Python steps the whole batch at once: its table is kept as it is (coded after the run
+    # for float32)
+    native = strategy is None or isinstance(strategy, Strategy)
+    compact = record and (precision != "float64" or (native and B >= COMPACT_MIN_BATCH))
+    rows = min(B, CHUNK_SCENARIOS) if compact and native else B  # scenarios the loop's table holds at once
+    REC = _nan((rows, nrec, N)) if record else np.zeros((1, nrec, 1))
+    REC1 = _nan((rows, loop.N_REC1, N + 1)) if record else np.zeros((1, loop.N_REC1, 1))
+    store = None
+    if compact:
+        ratio = np.where(PP["k_s_Nm_rad"] > 0.0, np.nan, PP["wheel_radius_m"] / PP["gear_ratio"])
+        store = CompactStore(B, N, nrec, Ts, DRV, ratio, precision)
+    # the plant states and metrics accumulators, read by nothing after the run: one chunk's, reused (the loop
+    # resets both at each scenario's start)
+    PS, MSt = np.zeros(rows, PL.STATE_DTYPE), np.zeros(rows, MS.STATE_DTYPE)
     INFO = np.zeros((B, loop.N_INFO))
     RES = np.zeros(B, MS.RESULT_DTYPE)
     post, post_x = 5 * Ts, COMFORT_POST_LOCK_S
@@ -185,9 +197,19 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
                 for j in range(B):
                     strat.law_int[j, 0] = calls.add(law.python_solver(j))
             threads = LOOP_THREADS if (B >= PARALLEL_MIN_BATCH and not python_solver) else 1
-            run_native(strat.kinds, strat.params, strat.state, law.params, strat.law_state, strat.law_int, PP, PS,
-                       DRV, seed_, N, Ts, energies, record, post, post_x, sos, REC, REC1, MSt, INFO, RES, None,
-                       threads=threads)
+            rows_of = (strat.params, strat.state, law.params, strat.law_state, strat.law_int, PP, DRV, INFO, RES)
+            scratch = (PS, MSt, REC, REC1)
+            for j0 in range(0, max(B, 1), max(rows, 1)):  # a compact store's chunks (else the whole batch at once)
+                j1 = min(B, j0 + rows)
+                SP_, SS_, LP_, LS_, LI_, PP_, DRV_, INFO_, RES_ = rows_of if rows >= B else (a[j0:j1] for a in rows_of)
+                PS_, MSt_, rec, rec1 = scratch if rows >= B else (a[:j1 - j0] for a in scratch)
+                if j0:
+                    rec.fill(np.nan)
+                    rec1.fill(np.nan)
+                run_native(strat.kinds, SP_, SS_, LP_, LS_, LI_, PP_, PS_, DRV_, seed_, N, Ts, energies, record, post,
+                           post_x, sos, rec, rec1, MSt_, INFO_, RES_, None, threads=threads)
+                if store is not None:
+                    store.add(j0, rec, rec1)
             if python_solver:
                 raise_solver_error()
             cnt = getattr(law, "counters", None)
@@ -200,6 +222,13 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
             pack_bounds(batch, SP)  # the command checks' bounds
             run_python(_PythonStrategy(strat), SP, PP, PS, DRV, seed_, N, Ts, energies, record, post, post_x, sos,
                        REC, REC1, MSt, INFO, RES, None)
+            if store is not None:
+                store.add(0, REC, REC1)
+    if store is not None:
+        store.finish()
+        REC = REC1 = None  # the scratch table freed before the results are read
+    elif record:
+        store = DenseStore(REC, REC1)
     if _RES_FLOAT_COLUMNS:  # every metric a row of one (metrics, B) copy, not one copy per field
         cols = RES.view(np.float64).reshape(B, len(_RES_COLUMN)).T.copy()
         metrics = {k: cols[_RES_COLUMN[k]] for k in METRIC_KEYS}
@@ -221,12 +250,12 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
         failed = np.flatnonzero(INFO[:, loop.I_STATUS] >= loop.ST_BAD_COMMAND).tolist()
     for j in failed:
         status[j] = f"{status[j]} at t = {INFO[j, loop.I_FAIL_T]:.4f} s"
-    return (name, (REC if record else None), (REC1 if record else None), metrics, ext, status, INFO[:, loop.I_FAIL_T],
-            (Ts, N))
+    return name, store, metrics, ext, status, INFO[:, loop.I_FAIL_T], (Ts, N)
 
 
 def simulate_batch(batch: ScenarioBatch, controller: str = "paper-mpc", strategy: Any = None, *,
-                   energies: bool = False, seed: int | None = None) -> BatchResult:
+                   energies: bool = False, seed: int | None = None,
+                   trajectory_precision: str = "float64") -> BatchResult:
     """Run the closed loop for every scenario of the batch and keep the trajectories.
 
     Parameters
@@ -243,6 +272,13 @@ def simulate_batch(batch: ScenarioBatch, controller: str = "paper-mpc", strategy
         Also integrate and keep the energies of each sample (``E_*``; for energy balances).
     seed : int, optional
         Seed of the speed-sensor noise and of the strategy (``None``: ``sensors.seed``).
+    trajectory_precision : str
+        How the recorded values are kept: ``"float64"`` (the default: every value exactly as the loop computed
+        it) or ``"float32"`` (each value rounded to float32 and kept in 4 bytes, for very large batches; read
+        back as float64, the integer columns exact, the metrics and statuses unchanged: they are accumulated in
+        the loop).  Either way a batch of at least :data:`~modeshift.simulate.store.COMPACT_MIN_BATCH`
+        scenarios keeps its rows compactly (:mod:`modeshift.simulate.store`: dense rows and the samples where a
+        row departs from a prediction), read back bit for bit.
 
     Returns
     -------
@@ -257,15 +293,19 @@ def simulate_batch(batch: ScenarioBatch, controller: str = "paper-mpc", strategy
         Before anything runs: ``batch`` not a :class:`~modeshift.scenario.ScenarioBatch`
         (or with arrays not of shape ``(B,)``), an unknown ``controller``, a ``strategy``
         built for another batch size or without ``reset``/``step``, a ``seed`` outside 0 to
-        2**31 - 1, trajectories that would need more than half of the machine's memory
+        2**31 - 1, a ``trajectory_precision`` not in :data:`~modeshift.simulate.store.PRECISIONS`,
+        trajectories that would need more than half of the machine's memory
         (scenarios x samples x signals kept); while it runs: a Python strategy's :class:`~modeshift.signals.Command`
         with a field not of shape ``(B,)`` or not of its kind
         (:func:`~modeshift.signals.check_command`), one line naming the field.
     """
     check_type(energies, "energies", (bool, np.bool_), "True or False")
-    name, rec, rec1, metrics, ext, status, fail_t, (Ts, N) = _run(batch, controller, strategy, True, bool(energies),
-                                                                   seed)
-    return BatchResult(name, np.arange(N) * Ts, rec, rec1, metrics, ext, status, fail_t, {"Ts": Ts})
+    if not (isinstance(trajectory_precision, str) and trajectory_precision in PRECISIONS):
+        raise InputError(f"trajectory_precision: got {trajectory_precision!r}; allowed: one of "
+                         f"{', '.join(map(repr, PRECISIONS))}", field="trajectory_precision")
+    name, store, metrics, ext, status, fail_t, (Ts, N) = _run(batch, controller, strategy, True, bool(energies),
+                                                               seed, trajectory_precision)
+    return BatchResult(name, np.arange(N) * Ts, store, None, metrics, ext, status, fail_t, {"Ts": Ts})
 
 
 def simulate_metrics(batch: ScenarioBatch, controller: str = "paper-mpc", strategy: Any = None, *,
@@ -296,7 +336,7 @@ def simulate_metrics(batch: ScenarioBatch, controller: str = "paper-mpc", strate
     InputError
         As :func:`simulate_batch`.
     """
-    name, _, _, metrics, ext, status, _, _ = _run(batch, controller, strategy, False, False, seed)
+    name, _, metrics, ext, status, _, _ = _run(batch, controller, strategy, False, False, seed)
     return MetricsResult(name, metrics, status, ext)
 
 

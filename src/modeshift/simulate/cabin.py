@@ -60,7 +60,7 @@ def cabin_jerk_recomputed(batch: ScenarioBatch, result: BatchResult, rate_hz: fl
     if not (0 <= int(j) < batch.size) or batch.size != result.size:
         raise InputError(f"j: got {j!r}; allowed: 0 to {batch.size - 1} (a batch of the run's {result.size} scenarios)",
                          field="j")
-    if result._rec.shape[1] < loop.N_REC:
+    if result._store.n_rec < loop.N_REC:
         raise InputError("result: the run recorded no held commands; allowed: a run of this version", field="result")
     j = int(j)
     Ts = float(batch["sim.sample_time_s"])
@@ -78,8 +78,7 @@ def cabin_jerk_recomputed(batch: ScenarioBatch, result: BatchResult, rate_hz: fl
     cab_p = ffi.cast("double *", sos.ctypes.data + 18 * 8)
     lib.ms_plant_reset(p, s)
     lib.ms_metrics_reset(ms)
-    rec = result._rec[j]
-    rec1 = result._rec1[j]
+    rec, rec1 = result._store.scenario(j)
     post, post_x = 5 * Ts, COMFORT_POST_LOCK_S
     for k in range(rec.shape[1]):
         mode = rec[loop.R_MODE, k]

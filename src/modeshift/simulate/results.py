@@ -11,6 +11,7 @@ import numpy as np
 
 from ..metrics import Metrics
 from ..scenario import Scenario
+from .store import CompactStore, DenseStore
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -119,10 +120,11 @@ class BatchResult:
         Strategy name.
     t_s : ndarray, shape (N,)
         Sample start times, s.
-    rec : ndarray, shape (B, n_rows, N)
-        Recorded rows per sample (the loop's ``R_*`` rows of :mod:`modeshift.simulate.loop`).
-    rec1 : ndarray, shape (B, 3, N + 1)
-        Speeds and vehicle speed at the sample instants.
+    rec : ndarray, shape (B, n_rows, N), or DenseStore or CompactStore
+        Recorded rows per sample (the loop's ``R_*`` rows of :mod:`modeshift.simulate.loop`), or the store that
+        keeps them and ``rec1`` (:mod:`modeshift.simulate.store`).
+    rec1 : ndarray, shape (B, 3, N + 1), or None
+        Speeds and vehicle speed at the sample instants (None with a store).
     metrics, extended : dict of str to ndarray
         Metrics per scenario.
     status : list of str
@@ -137,13 +139,13 @@ class BatchResult:
              "t_lock_in_sample_s", "W_fric_J", "T_m_cmd_Nm", "T_e_cmd_Nm", "engine_on_cmd", "T_m_lockup_Nm",
              "T_c_lockup_Nm", "T_e_lockup_Nm", "E_motor_J", "E_engine_J", "E_viscous_J", "E_road_J", "E_isg_J")
 
-    def __init__(self, controller: str, t_s: np.ndarray, rec: np.ndarray, rec1: np.ndarray,
+    def __init__(self, controller: str, t_s: np.ndarray, rec: np.ndarray | DenseStore | CompactStore,
+                 rec1: np.ndarray | None,
                  metrics: dict[str, np.ndarray], extended: dict[str, np.ndarray], status: list[str],
                  fail_time_s: np.ndarray, extra: dict[str, Any] | None = None):
         self.controller = controller
         self.t_s = t_s
-        self._rec = rec
-        self._rec1 = rec1
+        self._store = rec if rec1 is None else DenseStore(rec, rec1)
         self.metrics = metrics
         self.extended = extended
         self.status = status
@@ -152,14 +154,29 @@ class BatchResult:
         self.extra = extra or {}
 
     def _row(self, r: int) -> np.ndarray:
-        if r >= self._rec.shape[1]:
+        if r >= self._store.n_rec:
             raise AttributeError(f"{self._ROWS[r]}: not recorded; run with energies=True")
-        return self._rec[:, r, :].T
+        return self._store.row(r).T
+
+    @property
+    def _rec(self) -> np.ndarray:
+        """The loop's per-sample rows, (B, n_rows, N)."""
+        return self._store.table()[0]
+
+    @property
+    def _rec1(self) -> np.ndarray:
+        """The loop's per-instant rows, (B, 3, N + 1)."""
+        return self._store.table()[1]
+
+    @property
+    def trajectory_precision(self) -> str:
+        """How the recorded values were kept (``"float64"``: exactly; ``"float32"``: rounded to float32)."""
+        return self._store.precision
 
     @property
     def size(self) -> int:
         """Number of scenarios."""
-        return self._rec.shape[0]
+        return self._store.B
 
     @property
     def mode(self) -> np.ndarray:
@@ -260,17 +277,17 @@ class BatchResult:
     @property
     def omega_m_rad_s(self) -> np.ndarray:
         """True motor speed at the sample instants, (N + 1, B), rad/s."""
-        return self._rec1[:, 0, :].T
+        return self._store.row1(0).T
 
     @property
     def omega_e_rad_s(self) -> np.ndarray:
         """True engine speed at the sample instants, (N + 1, B), rad/s."""
-        return self._rec1[:, 1, :].T
+        return self._store.row1(1).T
 
     @property
     def v_m_s(self) -> np.ndarray:
         """Vehicle speed at the sample instants, (N + 1, B), m/s."""
-        return self._rec1[:, 2, :].T
+        return self._store.row1(2).T
 
     @property
     def a_m_s2(self) -> np.ndarray:
@@ -306,16 +323,16 @@ class BatchResult:
     def _columns(self, j: int) -> dict[str, np.ndarray]:
         """The trajectory of scenario ``j`` as arrays, in the order of :data:`TRAJECTORY_COLUMNS`."""
         n = self.t_s.shape[0]
-        v = self.v_m_s[:, j]
+        rec, rec1 = self._store.scenario(j)
+        v = rec1[2]
         a = np.diff(v) / self._Ts
         jerk = np.full_like(a, np.nan)
         jerk[1:] = np.diff(a) / self._Ts
-        rec = self._rec[j]
         return {
             "t_s": self.t_s,
             "mode": rec[0].astype(np.int64),
-            "omega_m_rad_s": self._rec1[j, 0, :n],
-            "omega_e_rad_s": self._rec1[j, 1, :n],
+            "omega_m_rad_s": rec1[0, :n],
+            "omega_e_rad_s": rec1[1, :n],
             "omega_ref_rad_s": rec[2],
             "T_dem_Nm": rec[3],
             "T_m_Nm": rec[4],
