@@ -18,7 +18,8 @@ run (the comparison the figures quote as "from"):
     transition (``constrained_kB_per_tr``).
 ``memory``
     ``simulate_batch`` of 100,000 paper-mpc transitions with full trajectories: the child's peak
-    resident memory (``ru_maxrss``) minus its resident memory before the run.
+    resident memory (``ru_maxrss``) minus its resident memory before the run; and in another child the same
+    with ``trajectory_precision="float32"`` (``memory_float32_MB``; a checkout without the option: none).
 ``cli``
     ``modeshift run --scenario paper-2014 --controller paper-mpc`` end to end (process start to
     exit), warm numba cache, median; and the first run with an empty numba cache
@@ -113,16 +114,22 @@ elif what == "constrained_memory":
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
     out["constrained_memory_MB"] = peak - before
     out["constrained_kB_per_tr"] = 1e3 * (peak - before) / 2000
-elif what == "memory":
+elif what in ("memory", "memory_float32"):
+    import inspect
+    opt = {"trajectory_precision": "float32"} if what == "memory_float32" else {}
+    if opt and "trajectory_precision" not in inspect.signature(simulate_batch).parameters:
+        print("RESULT {}")  # a checkout without the option
+        sys.exit(0)
     sc = modeshift.load_scenario("paper-2014")
     simulate_batch(ScenarioBatch.from_scenarios([sc]), "paper-mpc")  # kernels loaded before the baseline
     b = masses(sc, 100_000)
     with open("/proc/self/statm") as fh:
         before = int(fh.read().split()[1]) * resource.getpagesize() / 1e6
-    r = simulate_batch(b, "paper-mpc")
+    r = simulate_batch(b, "paper-mpc", **opt)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
-    out["memory_MB"] = peak - before
-    out["memory_rows"] = int(r.size)
+    out[what + "_MB"] = peak - before
+    if not opt:
+        out["memory_rows"] = int(r.size)
 print("RESULT " + json.dumps(out))
 '''
 
@@ -184,6 +191,8 @@ def measure(src: Path, only: list[str], repeats: int) -> dict[str, float]:
             res.update(child(src, what, repeats))
             if what == "constrained":
                 res.update(child(src, "constrained_memory", repeats))
+            if what == "memory":
+                res.update(child(src, "memory_float32", repeats))
     return res
 
 

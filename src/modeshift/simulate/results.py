@@ -100,7 +100,9 @@ class BatchResult:
     switched them, or through the actuators); speeds are sampled at ``t_s[k]``
     (``omega_*`` and ``v_m_s`` have one more row: the state at the end of the last
     sample).  The energies (``E_*``) are recorded only by a run with ``energies=True``.
-    After a failure the remaining samples of that scenario are NaN.
+    After a failure the remaining samples of that scenario are NaN.  A large batch keeps its rows
+    compactly (:mod:`modeshift.simulate.store`): each array is decoded when read (a new array each time),
+    bit for bit the loop's values, or their float32 roundings with ``trajectory_precision="float32"``.
 
     Attributes
     ----------
