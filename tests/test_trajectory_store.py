@@ -31,16 +31,18 @@ def _bits_equal(a: np.ndarray, b: np.ndarray) -> bool:
     return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
 
 
-@pytest.fixture(scope="module", params=[("paper-2014", False), ("realistic-compliant", True)])
+@pytest.fixture(scope="module", params=[("paper-2014", "paper-mpc", False), ("realistic-compliant", "paper-mpc", True),
+                                        ("paper-2014", "constrained-mpc", False)])
 def runs(request):
-    """A batch run with the compact store (in chunks of 7 scenarios) and with the loop's table as it is."""
-    name, energies = request.param
+    """A batch run with the compact store (in chunks of about 7 scenarios, each designed for itself) and with the
+    loop's table as it is (the whole batch designed at once)."""
+    name, controller, energies = request.param
     b = _batch(name, store.COMPACT_MIN_BATCH + 6)
     mp = pytest.MonkeyPatch()
     mp.setattr(SIM, "CHUNK_SCENARIOS", 7)
-    compact = simulate_batch(b, "paper-mpc", energies=energies)
+    compact = simulate_batch(b, controller, energies=energies)
     mp.setattr(SIM, "COMPACT_MIN_BATCH", 10**9)
-    dense = simulate_batch(b, "paper-mpc", energies=energies)
+    dense = simulate_batch(b, controller, energies=energies)
     mp.undo()
     assert isinstance(compact._store, store.CompactStore) and isinstance(dense._store, store.DenseStore)
     return b, compact, dense, energies
@@ -52,8 +54,9 @@ def test_the_compact_store_reads_back_every_row_bit_for_bit(runs):
     for name in names:
         assert _bits_equal(getattr(compact, name), getattr(dense, name)), name
     assert _bits_equal(compact._rec, dense._rec) and _bits_equal(compact._rec1, dense._rec1)
-    assert compact.status == dense.status
+    assert compact.status == dense.status and compact.controller == dense.controller
     assert all(_bits_equal(compact.metrics[k], dense.metrics[k]) for k in dense.metrics)
+    assert all(_bits_equal(compact.extended[k], dense.extended[k]) for k in dense.extended)  # qp_fallbacks too
     for j in (0, 6, 7, compact.size - 1):  # chunk edges
         f, g = compact.trajectory(j), dense.trajectory(j)
         assert list(f.columns) == TRAJECTORY_COLUMNS and (f.dtypes == g.dtypes).all()
@@ -94,6 +97,20 @@ def test_each_column_keeps_its_own_derivation(runs):
     assert compact.mode.dtype == np.int64 and set(np.unique(compact.mode)) <= {int(m) for m in modeshift.signals.Mode}
 
 
+def test_a_chunk_whose_design_fails_raises_the_whole_batch_error(monkeypatch):
+    sc = modeshift.load_scenario("paper-2014")
+    delay = np.zeros(store.COMPACT_MIN_BATCH + 6)
+    delay[40], delay[60] = 0.45, 0.5  # more than the 32 samples a controller keeps in flight
+    b = ScenarioBatch.broadcast(sc, {"controller.delay_comp_s": delay})[0]
+    with pytest.raises(InputError) as whole:
+        simulate_batch(b, "paper-mpc")
+    monkeypatch.setattr(SIM, "CHUNK_SCENARIOS", 7)
+    with pytest.raises(InputError) as chunked:
+        simulate_batch(b, "paper-mpc")
+    assert str(chunked.value) == str(whole.value) and "got 0.45 s" in str(whole.value)
+    assert chunked.value.field == whole.value.field == "controller.delay_comp_s"
+
+
 def test_arbitrary_rows_round_trip_bit_for_bit():
     """Rows no prediction fits (random bits, NaN payloads, -0.0, NaN tails of a failed run), coded in uneven
     chunks, read back as written."""
@@ -112,9 +129,9 @@ def test_arbitrary_rows_round_trip_bit_for_bit():
     rec[7, loop.R_TDEM] = np.minimum(drv[7, 0] + drv[7, 1] * (np.arange(N) * 0.01), drv[7, 2])
     ratio = np.abs(rng.normal(size=B))
     ratio[8] = np.nan
-    st = store.CompactStore(B, N, n_rec, 0.01, drv, ratio)
+    st = store.CompactStore(B, N, n_rec, 0.01)
     for j0, j1 in ((0, 1), (1, 9), (9, 23)):
-        st.add(j0, rec[j0:j1].copy(), rec1[j0:j1].copy())
+        st.add(j0, rec[j0:j1].copy(), rec1[j0:j1].copy(), drv[j0:j1], ratio[j0:j1])
     st.finish()
     got, got1 = st.table()
     assert got.tobytes() == rec.tobytes() and got1.tobytes() == rec1.tobytes()

@@ -154,6 +154,32 @@ def _nan(shape: tuple[int, ...]) -> np.ndarray:
     return a
 
 
+def _chunks(B: int, most: int) -> list[tuple[int, int]]:
+    """The scenarios ``0 <= j < B`` as contiguous chunks ``(j0, j1)`` of nearly equal sizes, at most ``most``."""
+    n = max(1, -(-B // most))
+    cuts = [B * i // n for i in range(n + 1)]
+    return list(zip(cuts[:-1], cuts[1:], strict=True))
+
+
+def _chunk_design(batch: ScenarioBatch, controller: str, j0: int, j1: int) -> tuple[Any, Strategy]:
+    """The constants and the built-in strategy of scenarios ``j0 <= j < j1``, designed for them alone: the rows of
+    the whole batch's design (every design is per scenario: ``tests/test_trajectory_store.py``).  A design error
+    is raised as the whole batch's design raises it (a bad value named by its index in the whole batch)."""
+    sub = ScenarioBatch._of_checked({k: v[j0:j1] for k, v in batch.values.items()}, batch.structural,
+                                    batch.names[j0:j1])
+    try:
+        pre = prepared(sub, controller)
+        return pre, pre.strategy(controller, sub)
+    except Exception:
+        prepared(batch, controller).strategy(controller, batch).close()  # raises the whole batch's error
+        raise
+
+
+def _speed_ratio(PP: np.ndarray) -> np.ndarray:
+    """``R / i`` of each rigid driveline (NaN for a compliant one), m: ``v = omega_m R / i`` (``ms_vehicle_speed``)."""
+    return np.where(PP["k_s_Nm_rad"] > 0.0, np.nan, PP["wheel_radius_m"] / PP["gear_ratio"])
+
+
 def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, energies: bool, seed: int | None,
          precision: str = "float64") -> tuple[str, DenseStore | CompactStore | None, dict[str, np.ndarray],
                                               dict[str, np.ndarray], list[str], np.ndarray, tuple[float, int]]:
@@ -162,68 +188,74 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
     B = batch.size
     if record:
         _check_memory(B, N, (loop.N_REC_ENERGY if energies else loop.N_REC) + loop.N_REC1)  # before any allocation
-    pre = prepared(batch, controller if strategy is None else None)
-    PP, DRV, sos = pre.PP, pre.DRV, pre.sos
     seed_ = int(batch["sensors.seed"]) if seed is None else int(seed)
     nrec = loop.N_REC_ENERGY if energies else loop.N_REC
-    # a large batch's trajectories kept compactly (.store), a built-in strategy's run in chunks of scenarios; a
-    # strategy written in Python steps the whole batch at once: its table is kept as it is (coded after the run
-    # for float32)
+    # a large batch's trajectories kept compactly (.store), a compiled strategy's run in chunks of scenarios, a
+    # built-in one designed chunk by chunk; a strategy written in Python steps the whole batch at once: its table
+    # is kept as it is (coded after the run for float32)
     native = strategy is None or isinstance(strategy, Strategy)
     compact = record and (precision != "float64" or (native and B >= COMPACT_MIN_BATCH))
-    rows = min(B, CHUNK_SCENARIOS) if compact and native else B  # scenarios the loop's table holds at once
+    parts = _chunks(B, CHUNK_SCENARIOS) if compact and native else [(0, B)]
+    rows = max(j1 - j0 for j0, j1 in parts)  # scenarios the loop's table holds at once
+    pre = None if strategy is None and len(parts) > 1 else prepared(batch, controller if strategy is None else None)
     REC = _nan((rows, nrec, N)) if record else np.zeros((1, nrec, 1))
     REC1 = _nan((rows, loop.N_REC1, N + 1)) if record else np.zeros((1, loop.N_REC1, 1))
-    store = None
-    if compact:
-        ratio = np.where(PP["k_s_Nm_rad"] > 0.0, np.nan, PP["wheel_radius_m"] / PP["gear_ratio"])
-        store = CompactStore(B, N, nrec, Ts, DRV, ratio, precision)
+    store = CompactStore(B, N, nrec, Ts, precision) if compact else None
     # the plant states and metrics accumulators, read by nothing after the run: one chunk's, reused (the loop
     # resets both at each scenario's start)
     PS, MSt = np.zeros(rows, PL.STATE_DTYPE), np.zeros(rows, MS.STATE_DTYPE)
+    scratch = (PS, MSt, REC, REC1)
     INFO = np.zeros((B, loop.N_INFO))
     RES = np.zeros(B, MS.RESULT_DTYPE)
     post, post_x = 5 * Ts, COMFORT_POST_LOCK_S
-    strat = strategy if strategy is not None else pre.strategy(controller, batch)
-    name = getattr(strat, "name", controller)
     counters: dict[str, np.ndarray] = {}
     with PythonCallbacks() as calls:
-        if isinstance(strat, Strategy):
+        if native:
+            shared = strategy if (strategy is not None or pre is None) else pre.strategy(controller, batch)
             if strategy is not None:
-                strat.reset(seed)  # a fresh strategy built here is already reset
-            law = strat.law
-            python_solver = isinstance(law, ConstrainedMPCLaw) and law.solver_name != NATIVE_SOLVER
-            if python_solver:
-                for j in range(B):
-                    strat.law_int[j, 0] = calls.add(law.python_solver(j))
-            threads = LOOP_THREADS if (B >= PARALLEL_MIN_BATCH and not python_solver) else 1
-            rows_of = (strat.params, strat.state, law.params, strat.law_state, strat.law_int, PP, DRV, INFO, RES)
-            scratch = (PS, MSt, REC, REC1)
-            for j0 in range(0, max(B, 1), max(rows, 1)):  # a compact store's chunks (else the whole batch at once)
-                j1 = min(B, j0 + rows)
-                SP_, SS_, LP_, LS_, LI_, PP_, DRV_, INFO_, RES_ = rows_of if rows >= B else (a[j0:j1] for a in rows_of)
-                PS_, MSt_, rec, rec1 = scratch if rows >= B else (a[:j1 - j0] for a in scratch)
+                strategy.reset(seed)  # a fresh strategy built here is already reset
+            counted = []
+            for j0, j1 in parts:
+                own = shared is None  # a strategy designed for this chunk alone, else the batch's sliced
+                pre_c, strat = _chunk_design(batch, controller, j0, j1) if own else (pre, shared)
+                name = strat.name
+                law = strat.law
+                python_solver = isinstance(law, ConstrainedMPCLaw) and law.solver_name != NATIVE_SOLVER
+                if python_solver and (own or j0 == 0):
+                    for j in range(strat.law_int.shape[0]):
+                        strat.law_int[j, 0] = calls.add(law.python_solver(j))
+                threads = LOOP_THREADS if (B >= PARALLEL_MIN_BATCH and not python_solver) else 1
+                rows_of = (strat.params, strat.state, law.params, strat.law_state, strat.law_int, pre_c.PP, pre_c.DRV)
+                SP_, SS_, LP_, LS_, LI_, PP_, DRV_ = (rows_of if own or len(parts) == 1
+                                                      else (a[j0:j1] for a in rows_of))
+                INFO_, RES_ = (INFO, RES) if len(parts) == 1 else (INFO[j0:j1], RES[j0:j1])
+                PS_, MSt_, rec, rec1 = scratch if rows == j1 - j0 else (a[:j1 - j0] for a in scratch)
                 if j0:
                     rec.fill(np.nan)
                     rec1.fill(np.nan)
                 run_native(strat.kinds, SP_, SS_, LP_, LS_, LI_, PP_, PS_, DRV_, seed_, N, Ts, energies, record, post,
-                           post_x, sos, rec, rec1, MSt_, INFO_, RES_, None, threads=threads)
+                           post_x, pre_c.sos, rec, rec1, MSt_, INFO_, RES_, None, threads=threads)
                 if store is not None:
-                    store.add(j0, rec, rec1)
-            if python_solver:
-                raise_solver_error()
-            cnt = getattr(law, "counters", None)
-            if cnt is not None:
-                counters = cnt(strat.law_state)
-            strat.close()
+                    store.add(j0, rec, rec1, DRV_, _speed_ratio(PP_))
+                if python_solver:
+                    raise_solver_error()
+                if own or j1 == B:
+                    cnt = getattr(law, "counters", None)
+                    if cnt is not None:
+                        counted.append(cnt(strat.law_state))
+                    strat.close()
+            if counted:
+                counters = {k: np.concatenate([c[k] for c in counted]) for k in counted[0]}
         else:
+            strat = strategy
+            name = getattr(strat, "name", controller)
             strat.reset(seed)
             SP = np.zeros((B, C.N_SP))
             pack_bounds(batch, SP)  # the command checks' bounds
-            run_python(_PythonStrategy(strat), SP, PP, PS, DRV, seed_, N, Ts, energies, record, post, post_x, sos,
-                       REC, REC1, MSt, INFO, RES, None)
+            run_python(_PythonStrategy(strat), SP, pre.PP, PS, pre.DRV, seed_, N, Ts, energies, record, post, post_x,
+                       pre.sos, REC, REC1, MSt, INFO, RES, None)
             if store is not None:
-                store.add(0, REC, REC1)
+                store.add(0, REC, REC1, pre.DRV, _speed_ratio(pre.PP))
     if store is not None:
         store.finish()
         REC = REC1 = None  # the scratch table freed before the results are read

@@ -174,16 +174,11 @@ class CompactStore:
         Per-sample rows (:data:`.loop.N_REC`, or :data:`.loop.N_REC_ENERGY` with the energies).
     Ts : float
         Sample time, s.
-    DRV : ndarray, shape (B, N_DRV)
-        The loop's per-scenario constants (the driver's ramp predicts ``T_dem_Nm``).
-    speed_ratio : ndarray, shape (B,)
-        ``R / i`` of a rigid driveline, m (predicts ``v_m_s`` from ``omega_m_rad_s``; NaN: none).
     precision : str
         One of :data:`PRECISIONS`.
     """
 
-    def __init__(self, B: int, N: int, n_rec: int, Ts: float, DRV: np.ndarray, speed_ratio: np.ndarray,
-                 precision: str = "float64"):
+    def __init__(self, B: int, N: int, n_rec: int, Ts: float, precision: str = "float64"):
         self.B, self.N, self.n_rec, self.Ts, self.precision = B, N, n_rec, float(Ts), precision
         self._dtype = np.dtype(precision)
         self._how = [_CODING.get(r, _DENSE) for r in range(n_rec)], [_CODING1[r] for r in range(loop.N_REC1)]
@@ -196,8 +191,8 @@ class CompactStore:
             self._dense_rows.append(dense)
             self._dense.append(np.empty((B, len(dense), n), self._dtype))
             self._coded.append(_Departures(B, coded, n, k_type, self._dtype))
-        self._ramp = np.array(DRV[:, :3], np.float64)  # T_dem0, rate, T_dem_max (loop.N_DRV's first columns)
-        self._ratio = np.array(speed_ratio, np.float64)
+        self._ramp = np.empty((B, 3))  # T_dem0, rate, T_dem_max (the first columns of the loop's DRV)
+        self._ratio = np.empty(B)
 
     def _demand(self, j0: int, j1: int) -> np.ndarray:
         t = np.arange(self.N, dtype=np.float64) * self.Ts  # the loop's t = k T_s
@@ -216,7 +211,7 @@ class CompactStore:
         else:
             out[...] = (rows if out.shape[-1] == self.N else rows1)[:, how]
 
-    def add(self, j0: int, rec: np.ndarray, rec1: np.ndarray) -> None:
+    def add(self, j0: int, rec: np.ndarray, rec1: np.ndarray, DRV: np.ndarray, speed_ratio: np.ndarray) -> None:
         """Code the rows the loop wrote for scenarios ``j0 <= j < j0 + len(rec)``.
 
         Parameters
@@ -227,8 +222,14 @@ class CompactStore:
             Its per-sample rows.
         rec1 : ndarray, shape (b, N_REC1, N + 1)
             Its per-instant rows.
+        DRV : ndarray, shape (b, N_DRV)
+            Its scenarios' constants in the loop (the driver's ramp predicts ``T_dem_Nm``).
+        speed_ratio : ndarray, shape (b,)
+            ``R / i`` of each rigid driveline, m (predicts ``v_m_s`` from ``omega_m_rad_s``; NaN: none).
         """
         j1 = j0 + rec.shape[0]
+        self._ramp[j0:j1] = DRV[:, :3]
+        self._ratio[j0:j1] = speed_ratio
         if self._dtype != np.float64:  # the values rounded first: the predictions see what is kept
             rec, rec1 = (a.astype(self._dtype).astype(np.float64) for a in (rec, rec1))
         for t, (table, how) in enumerate(zip((rec, rec1), self._how, strict=True)):
