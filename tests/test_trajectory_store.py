@@ -22,8 +22,8 @@ PROPERTIES = ("mode", "phase", "omega_ref_rad_s", "T_dem_Nm", "T_m_Nm", "T_c_cmd
               "omega_m_rad_s", "omega_e_rad_s", "v_m_s", "a_m_s2", "jerk_m_s3")
 
 
-def _batch(name: str, n: int) -> ScenarioBatch:
-    sc = modeshift.load_scenario(name)
+def _batch(name: str, n: int, overrides: dict | None = None) -> ScenarioBatch:
+    sc = modeshift.load_scenario(name, overrides or {})
     return ScenarioBatch.broadcast(sc, {"vehicle.mass_kg": np.linspace(0.8, 1.3, n) * sc.vehicle.mass_kg})[0]
 
 
@@ -31,13 +31,17 @@ def _bits_equal(a: np.ndarray, b: np.ndarray) -> bool:
     return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
 
 
-@pytest.fixture(scope="module", params=[("paper-2014", "paper-mpc", False), ("realistic-compliant", "paper-mpc", True),
-                                        ("paper-2014", "constrained-mpc", False)])
+@pytest.fixture(scope="module", params=[("paper-2014", "paper-mpc", False, None),
+                                        ("realistic-compliant", "paper-mpc", True, None),
+                                        ("paper-2014", "constrained-mpc", False, None),
+                                        ("paper-2014", "constrained-mpc", False, {"controller.qp_solver": "daqp"})])
 def runs(request):
-    """A batch run with the compact store (in chunks of about 7 scenarios, each designed for itself) and with the
-    loop's table as it is (the whole batch designed at once)."""
-    name, controller, energies = request.param
-    b = _batch(name, store.COMPACT_MIN_BATCH + 6)
+    """A batch run with the compact store (in chunks of about 7 scenarios, each designed for itself; with DAQP the
+    QPs solved in Python) and with the loop's table as it is (the whole batch designed at once)."""
+    name, controller, energies, overrides = request.param
+    if overrides:
+        pytest.importorskip("daqp")
+    b = _batch(name, store.COMPACT_MIN_BATCH + 6, overrides)
     mp = pytest.MonkeyPatch()
     mp.setattr(SIM, "CHUNK_SCENARIOS", 7)
     compact = simulate_batch(b, controller, energies=energies)

@@ -196,7 +196,7 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
     native = strategy is None or isinstance(strategy, Strategy)
     compact = record and (precision != "float64" or (native and B >= COMPACT_MIN_BATCH))
     parts = _chunks(B, CHUNK_SCENARIOS) if compact and native else [(0, B)]
-    rows = max(j1 - j0 for j0, j1 in parts)  # scenarios the loop's table holds at once
+    rows = -(-B // len(parts))  # scenarios the loop's table holds at once: the largest chunk
     pre = None if strategy is None and len(parts) > 1 else prepared(batch, controller if strategy is None else None)
     REC = _nan((rows, nrec, N)) if record else np.zeros((1, nrec, 1))
     REC1 = _nan((rows, loop.N_REC1, N + 1)) if record else np.zeros((1, loop.N_REC1, 1))
