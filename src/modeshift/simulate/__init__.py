@@ -31,7 +31,7 @@ from ..signals import Measurement, check_command
 from ..validate import check_array, check_int, check_type
 from . import loop
 from .native_loop import run_native, run_python
-from .prepare import prepared
+from .prepare import Prepared, prepared
 from .results import (
     INCOMPLETE_STATUSES,
     STATUS_MEANING,
@@ -161,7 +161,7 @@ def _chunks(B: int, most: int) -> list[tuple[int, int]]:
     return list(zip(cuts[:-1], cuts[1:], strict=True))
 
 
-def _chunk_design(batch: ScenarioBatch, controller: str, j0: int, j1: int) -> tuple[Any, Strategy]:
+def _chunk_design(batch: ScenarioBatch, controller: str, j0: int, j1: int) -> tuple[Prepared, Strategy]:
     """The constants and the built-in strategy of scenarios ``j0 <= j < j1``, designed for them alone: the rows of
     the whole batch's design (every design is per scenario: ``tests/test_trajectory_store.py``).  A design error
     is raised as the whole batch's design raises it (a bad value named by its index in the whole batch)."""

@@ -5,8 +5,8 @@ The closed loop writes its recorded rows (:mod:`.loop`): ``n_rec`` rows per samp
 (:class:`DenseStore`).  A large one (:class:`CompactStore`) runs in chunks of scenarios (:data:`CHUNK_SCENARIOS`),
 the loop writing each chunk's rows into one scratch table that is coded into the store before the next chunk:
 
-* dense rows, kept as they are: ``omega_ref_rad_s``, ``T_m_Nm``, ``T_c_Nm``, ``T_e_Nm``, the energies, and the
-  shaft speeds ``omega_m_rad_s``, ``omega_e_rad_s`` at the sample instants;
+* dense rows, kept as they are: ``omega_ref_rad_s``, ``T_m_Nm``, ``T_e_Nm``, the energies, and the motor speed
+  ``omega_m_rad_s`` at the sample instants;
 * predicted rows, kept as the samples where the row departs, bit for bit, from a prediction made of what the
   store holds, with their values (a sample index and a float each):
 
@@ -14,13 +14,14 @@ the loop writing each chunk's rows into one scratch table that is coded into the
     friction work: piecewise constant over a transition);
   - the driver's ramp ``T_dem = min(T_dem0 + rate t, T_dem_max)`` at ``t = k T_s`` (``T_dem_Nm``), as the loop
     computes it;
-  - the mean torques applied (the held motor and engine commands: they differ only where an armed lock-up
-    switched them or through the actuators);
+  - another row: the held motor and engine commands from the mean torques applied (they differ only where an
+    armed lock-up switched them or through the actuators), the clutch torque from its command (equal while the
+    clutch slips at the commanded capacity), the engine speed from the motor speed (equal while locked);
   - the vehicle speed of a rigid driveline ``v = omega_m R / i`` (``v_m_s``).
 
 A prediction decides only how much is kept: a sample it misses is kept with its value, so what is read back is
 what the loop wrote (NaN payloads included), whichever way the rows behave.  On ``paper-2014`` (paper-mpc) a
-transition keeps about 9 kB instead of the table's 23 kB.
+transition keeps about 7.6 kB instead of the table's 23 kB.
 
 With ``precision="float32"`` (an option, never the default) every recorded value is first rounded to float32
 and kept in 4 bytes; what is read back is float64 (those rounded values), the integer rows (mode, phase) exact.
@@ -37,7 +38,8 @@ __all__ = ["DenseStore", "CompactStore", "PRECISIONS", "CHUNK_SCENARIOS", "COMPA
 PRECISIONS = ("float64", "float32")
 """How recorded values are kept: float64 (exact, the default) or float32 (rounded, half the memory)."""
 CHUNK_SCENARIOS = 1024
-"""Scenarios a large batch's loop writes into its scratch table at once (about 23 kB each, with their plant states and metrics accumulators)."""
+"""Scenarios a large batch's loop writes into its scratch table at once (about 24 kB each with their plant states
+and metrics accumulators)."""
 COMPACT_MIN_BATCH = 64
 """Batches at least this large keep their trajectories in a :class:`CompactStore`."""
 
