@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..native import ffi, lib
 from . import loop
 
 __all__ = ["DenseStore", "CompactStore", "PRECISIONS", "CHUNK_SCENARIOS", "COMPACT_MIN_BATCH"]
@@ -114,29 +115,33 @@ class _Departures:
     become memory, and :meth:`finish` gives back the rest (no copy of what is kept).
     """
 
-    def __init__(self, B: int, rows: list[int], n: int, k_type: type, dtype: np.dtype):
+    def __init__(self, B: int, rows: list[int], how: list[int], n: int, k_type: type, dtype: np.dtype):
         self.rows, self.n = rows, n
-        self._rows_at = np.array(rows, np.intp)
-        R = len(rows)
+        self._rows = np.array(rows, np.int32)
+        self._how = np.array(how, np.int32)  # ms_store_departures' predictions: -1 the sample before, a row, or
+        R = len(rows)                         # -2 - e the caller's row e
         self.offsets = np.zeros(B * R + 1, np.int64)
         self.k = np.empty(B * R * n, k_type)
         self.val = np.empty(B * R * n, dtype)
         self._n = 0
 
-    def add(self, j0: int, table: np.ndarray, miss: np.ndarray) -> None:
-        """Keep the departures ``miss`` (b, rows, n) of a chunk's rows of :attr:`rows` in ``table``
-        (b, table rows, n), scenarios ``j0 <= j < j0 + b``."""
-        b, R, n = miss.shape
-        idx = np.flatnonzero(miss)
-        seg, kk = np.divmod(idx, n)
-        jj, ii = np.divmod(seg, R)
-        n0, n1 = self._n, self._n + idx.shape[0]
-        self.k[n0:n1] = kk
-        self.val[n0:n1] = table[jj, self._rows_at[ii], kk]
-        out = self.offsets[j0 * R + 1:(j0 + b) * R + 1]
-        np.cumsum(np.bincount(seg, minlength=b * R), out=out)
-        out += n0
-        self._n = n1
+    def add(self, j0: int, table: np.ndarray, ext: np.ndarray) -> None:
+        """Keep the departures of a chunk's rows of :attr:`rows` in ``table`` (b, table rows, n), scenarios
+        ``j0 <= j < j0 + b``, from their predictions (the caller's in ``ext``, (b, rows, n)); the core's C."""
+        b, n_tab, n = table.shape
+        R = len(self.rows)
+        if not (table.flags.c_contiguous and table.dtype == np.float64 and ext.flags.c_contiguous
+                and ext.dtype == np.float64 and ext.shape[0] == b and ext.shape[2] == n and n == self.n):
+            raise ValueError(f"trajectory store: a chunk of shape {table.shape} and predictions {ext.shape}")
+        counts = self.offsets[j0 * R + 1:(j0 + b) * R + 1]
+        p = ffi.from_buffer
+        m = lib.ms_store_departures(b, n_tab, n, p("double[]", table), R, p("int32_t[]", self._rows),
+                                    p("int32_t[]", self._how), p("double[]", ext), ext.shape[1], self.k.itemsize,
+                                    p(self.k[self._n:]), int(self.val.dtype == np.float32), p(self.val[self._n:]),
+                                    p("int64_t[]", counts))
+        np.cumsum(counts, out=counts)
+        counts += self._n
+        self._n += m
 
     def finish(self) -> None:
         self.k.resize(self._n, refcheck=False)  # the unwritten reserve given back, nothing copied
@@ -192,7 +197,9 @@ class CompactStore:
             coded = [r for r, c in enumerate(how) if c != _DENSE]
             self._dense_rows.append(dense)
             self._dense.append(np.empty((B, len(dense), n), self._dtype))
-            self._coded.append(_Departures(B, coded, n, k_type, self._dtype))
+            external = [r for r in coded if how[r] in (_DEMAND, _SPEED)]
+            codes = [-1 if how[r] == _PREV else -2 - external.index(r) if r in external else how[r] for r in coded]
+            self._coded.append(_Departures(B, coded, codes, n, k_type, self._dtype))
         self._ramp = np.empty((B, 3))  # T_dem0, rate, T_dem_max (the first columns of the loop's DRV)
         self._ratio = np.empty(B)
 
@@ -235,21 +242,14 @@ class CompactStore:
         if self._dtype != np.float64:  # the values rounded first: the predictions see what is kept
             rec, rec1 = (a.astype(self._dtype).astype(np.float64) for a in (rec, rec1))
         for t, (table, how) in enumerate(zip((rec, rec1), self._how, strict=True)):
-            self._dense[t][j0:j1] = table[:, self._dense_rows[t]]
+            for i, r in enumerate(self._dense_rows[t]):
+                self._dense[t][j0:j1, i] = table[:, r]
             dep = self._coded[t]
-            bits = table.view(np.uint64)
-            miss = np.empty((table.shape[0], len(dep.rows), table.shape[2]), bool)
-            for i, r in enumerate(dep.rows):
-                if how[r] == _PREV:  # the first sample always departs
-                    miss[:, i, 0] = True
-                    np.not_equal(bits[:, r, 1:], bits[:, r, :-1], out=miss[:, i, 1:])
-                elif isinstance(how[r], int):
-                    np.not_equal(bits[:, r], bits[:, how[r]], out=miss[:, i])
-                else:
-                    pred = np.empty(table.shape[::2])
-                    self._predict(how[r], j0, j1, rec, rec1, pred)
-                    np.not_equal(bits[:, r], pred.view(np.uint64), out=miss[:, i])
-            dep.add(j0, table, miss)
+            external = [r for r in dep.rows if how[r] in (_DEMAND, _SPEED)]
+            ext = np.empty((table.shape[0], len(external), table.shape[2]))
+            for e, r in enumerate(external):
+                self._predict(how[r], j0, j1, rec, rec1, ext[:, e])
+            dep.add(j0, np.ascontiguousarray(table), ext)
 
     def finish(self) -> None:
         """Give back the departures' unused reserve (after the last :meth:`add`)."""

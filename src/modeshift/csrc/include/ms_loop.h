@@ -119,6 +119,18 @@ void ms_loop_sense(const ms_plant_params *p, const ms_plant_state *s, int64_t se
 int32_t ms_loop_plant_sample(const ms_plant_params *p, ms_plant_state *s, const double *cmd, double Ts,
                              int32_t energies, ms_plant_out *out);
 
+/* ---- how a large batch keeps its trajectories (store.c, modeshift.simulate.store) */
+
+/* For the scenarios 0 <= j < b of a chunk's recorded table tab (b, n_tab, n), the samples where each coded row
+ * row[i] (0 <= i < n_code) departs, bit for bit, from its prediction how[i]: -1 the sample before (sample 0 always
+ * departs), a row how[i] >= 0 of the same table, or -2 - how[i] a row of ext (b, n_ext, n), computed by the caller.
+ * Scenario by scenario, row by row, each departure's sample index goes into k (k_size bytes: 1, 2 or 8) and its value
+ * into val (double, or float with val32: values the caller rounded to float already), the departures of (j, i)
+ * counted into counts[j * n_code + i]; returns how many were written (k and val hold room for b * n_code * n). */
+int64_t ms_store_departures(int64_t b, int32_t n_tab, int64_t n, const double *tab, int32_t n_code,
+                            const int32_t *row, const int32_t *how, const double *ext, int32_t n_ext, int32_t k_size,
+                            void *k, int32_t val32, void *val, int64_t *counts);
+
 /* ---- the loop of a strategy written in Python (transition.c): the batch sample by sample, the strategy's
  * command computed by the caller between ms_loop_sample_sense and ms_loop_sample_advance */
 
