@@ -31,7 +31,7 @@ from ..signals import Measurement, check_command
 from ..validate import check_array, check_int, check_type
 from . import loop
 from .native_loop import run_native, run_python
-from .prepare import prepared
+from .prepare import Prepared, prepared
 from .results import (
     INCOMPLETE_STATUSES,
     STATUS_MEANING,
@@ -42,6 +42,7 @@ from .results import (
     Result,
     status_meaning,
 )
+from .store import CHUNK_SCENARIOS, COMPACT_MIN_BATCH, PRECISIONS, CompactStore, DenseStore
 
 __all__ = [
     "BatchResult", "MetricsResult", "Result", "SimulationError", "simulate", "simulate_batch", "simulate_metrics",
@@ -153,53 +154,113 @@ def _nan(shape: tuple[int, ...]) -> np.ndarray:
     return a
 
 
-def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, energies: bool,
-         seed: int | None) -> tuple[str, np.ndarray | None, np.ndarray | None, dict[str, np.ndarray],
-                                    dict[str, np.ndarray], list[str], np.ndarray, tuple[float, int]]:
+def _chunks(B: int, most: int) -> list[tuple[int, int]]:
+    """The scenarios ``0 <= j < B`` as contiguous chunks ``(j0, j1)`` of nearly equal sizes, at most ``most``."""
+    n = max(1, -(-B // most))
+    cuts = [B * i // n for i in range(n + 1)]
+    return list(zip(cuts[:-1], cuts[1:], strict=True))
+
+
+def _chunk_design(batch: ScenarioBatch, controller: str, j0: int, j1: int) -> tuple[Prepared, Strategy]:
+    """The constants and the built-in strategy of scenarios ``j0 <= j < j1``, designed for them alone: the rows of
+    the whole batch's design (every design is per scenario: ``tests/test_trajectory_store.py``).  A design error
+    is raised as the whole batch's design raises it (a bad value named by its index in the whole batch)."""
+    sub = ScenarioBatch._of_checked({k: v[j0:j1] for k, v in batch.values.items()}, batch.structural,
+                                    batch.names[j0:j1])
+    try:
+        pre = prepared(sub, controller)
+        return pre, pre.strategy(controller, sub)
+    except Exception:
+        prepared(batch, controller).strategy(controller, batch).close()  # raises the whole batch's error
+        raise
+
+
+def _speed_ratio(PP: np.ndarray) -> np.ndarray:
+    """``R / i`` of each rigid driveline (NaN for a compliant one), m: ``v = omega_m R / i`` (``ms_vehicle_speed``)."""
+    return np.where(PP["k_s_Nm_rad"] > 0.0, np.nan, PP["wheel_radius_m"] / PP["gear_ratio"])
+
+
+def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, energies: bool, seed: int | None,
+         precision: str = "float64") -> tuple[str, DenseStore | CompactStore | None, dict[str, np.ndarray],
+                                              dict[str, np.ndarray], list[str], np.ndarray, tuple[float, int]]:
     seed = _check_run(batch, controller, strategy, seed)
     Ts, N = _horizon(batch)
     B = batch.size
     if record:
         _check_memory(B, N, (loop.N_REC_ENERGY if energies else loop.N_REC) + loop.N_REC1)  # before any allocation
-    pre = prepared(batch, controller if strategy is None else None)
-    PP, DRV, sos = pre.PP, pre.DRV, pre.sos
-    PS = np.zeros(B, PL.STATE_DTYPE)
     seed_ = int(batch["sensors.seed"]) if seed is None else int(seed)
     nrec = loop.N_REC_ENERGY if energies else loop.N_REC
-    REC = _nan((B, nrec, N)) if record else np.zeros((1, nrec, 1))
-    REC1 = _nan((B, loop.N_REC1, N + 1)) if record else np.zeros((1, loop.N_REC1, 1))
-    MSt = np.zeros(B, MS.STATE_DTYPE)
+    # a large batch's trajectories kept compactly (.store), a compiled strategy's run in chunks of scenarios, a
+    # built-in one designed chunk by chunk; a strategy written in Python steps the whole batch at once: its table
+    # is kept as it is (coded after the run for float32)
+    native = strategy is None or isinstance(strategy, Strategy)
+    compact = record and (precision != "float64" or (native and B >= COMPACT_MIN_BATCH))
+    parts = _chunks(B, CHUNK_SCENARIOS) if compact and native else [(0, B)]
+    rows = -(-B // len(parts))  # scenarios the loop's table holds at once: the largest chunk
+    pre = None if strategy is None and len(parts) > 1 else prepared(batch, controller if strategy is None else None)
+    REC = _nan((rows, nrec, N)) if record else np.zeros((1, nrec, 1))
+    REC1 = _nan((rows, loop.N_REC1, N + 1)) if record else np.zeros((1, loop.N_REC1, 1))
+    store = CompactStore(B, N, nrec, Ts, precision) if compact else None
+    # the plant states and metrics accumulators, read by nothing after the run: one chunk's, reused (the loop
+    # resets both at each scenario's start)
+    PS, MSt = np.zeros(rows, PL.STATE_DTYPE), np.zeros(rows, MS.STATE_DTYPE)
+    scratch = (PS, MSt, REC, REC1)
     INFO = np.zeros((B, loop.N_INFO))
     RES = np.zeros(B, MS.RESULT_DTYPE)
     post, post_x = 5 * Ts, COMFORT_POST_LOCK_S
-    strat = strategy if strategy is not None else pre.strategy(controller, batch)
-    name = getattr(strat, "name", controller)
     counters: dict[str, np.ndarray] = {}
     with PythonCallbacks() as calls:
-        if isinstance(strat, Strategy):
+        if native:
+            shared = strategy if (strategy is not None or pre is None) else pre.strategy(controller, batch)
             if strategy is not None:
-                strat.reset(seed)  # a fresh strategy built here is already reset
-            law = strat.law
-            python_solver = isinstance(law, ConstrainedMPCLaw) and law.solver_name != NATIVE_SOLVER
-            if python_solver:
-                for j in range(B):
-                    strat.law_int[j, 0] = calls.add(law.python_solver(j))
-            threads = LOOP_THREADS if (B >= PARALLEL_MIN_BATCH and not python_solver) else 1
-            run_native(strat.kinds, strat.params, strat.state, law.params, strat.law_state, strat.law_int, PP, PS,
-                       DRV, seed_, N, Ts, energies, record, post, post_x, sos, REC, REC1, MSt, INFO, RES, None,
-                       threads=threads)
-            if python_solver:
-                raise_solver_error()
-            cnt = getattr(law, "counters", None)
-            if cnt is not None:
-                counters = cnt(strat.law_state)
-            strat.close()
+                strategy.reset(seed)  # a fresh strategy built here is already reset
+            counted = []
+            for j0, j1 in parts:
+                own = shared is None  # a strategy designed for this chunk alone, else the batch's sliced
+                pre_c, strat = _chunk_design(batch, controller, j0, j1) if own else (pre, shared)
+                name = strat.name
+                law = strat.law
+                python_solver = isinstance(law, ConstrainedMPCLaw) and law.solver_name != NATIVE_SOLVER
+                if python_solver and (own or j0 == 0):
+                    for j in range(strat.law_int.shape[0]):
+                        strat.law_int[j, 0] = calls.add(law.python_solver(j))
+                threads = LOOP_THREADS if (B >= PARALLEL_MIN_BATCH and not python_solver) else 1
+                rows_of = (strat.params, strat.state, law.params, strat.law_state, strat.law_int, pre_c.PP, pre_c.DRV)
+                SP_, SS_, LP_, LS_, LI_, PP_, DRV_ = (rows_of if own or len(parts) == 1
+                                                      else (a[j0:j1] for a in rows_of))
+                INFO_, RES_ = (INFO, RES) if len(parts) == 1 else (INFO[j0:j1], RES[j0:j1])
+                PS_, MSt_, rec, rec1 = scratch if rows == j1 - j0 else (a[:j1 - j0] for a in scratch)
+                if j0:
+                    rec.fill(np.nan)
+                    rec1.fill(np.nan)
+                run_native(strat.kinds, SP_, SS_, LP_, LS_, LI_, PP_, PS_, DRV_, seed_, N, Ts, energies, record, post,
+                           post_x, pre_c.sos, rec, rec1, MSt_, INFO_, RES_, None, threads=threads)
+                if store is not None:
+                    store.add(j0, rec, rec1, DRV_, _speed_ratio(PP_))
+                if python_solver:
+                    raise_solver_error()
+                if own or j1 == B:
+                    cnt = getattr(law, "counters", None)
+                    if cnt is not None:
+                        counted.append(cnt(strat.law_state))
+                    strat.close()
+            if counted:
+                counters = {k: np.concatenate([c[k] for c in counted]) for k in counted[0]}
         else:
+            strat = strategy
+            name = getattr(strat, "name", controller)
             strat.reset(seed)
             SP = np.zeros((B, C.N_SP))
             pack_bounds(batch, SP)  # the command checks' bounds
-            run_python(_PythonStrategy(strat), SP, PP, PS, DRV, seed_, N, Ts, energies, record, post, post_x, sos,
-                       REC, REC1, MSt, INFO, RES, None)
+            run_python(_PythonStrategy(strat), SP, pre.PP, PS, pre.DRV, seed_, N, Ts, energies, record, post, post_x,
+                       pre.sos, REC, REC1, MSt, INFO, RES, None)
+            if store is not None:
+                store.add(0, REC, REC1, pre.DRV, _speed_ratio(pre.PP))
+    if store is not None:
+        store.finish()
+        REC = REC1 = None  # the scratch table freed before the results are read
+    elif record:
+        store = DenseStore(REC, REC1)
     if _RES_FLOAT_COLUMNS:  # every metric a row of one (metrics, B) copy, not one copy per field
         cols = RES.view(np.float64).reshape(B, len(_RES_COLUMN)).T.copy()
         metrics = {k: cols[_RES_COLUMN[k]] for k in METRIC_KEYS}
@@ -221,12 +282,12 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
         failed = np.flatnonzero(INFO[:, loop.I_STATUS] >= loop.ST_BAD_COMMAND).tolist()
     for j in failed:
         status[j] = f"{status[j]} at t = {INFO[j, loop.I_FAIL_T]:.4f} s"
-    return (name, (REC if record else None), (REC1 if record else None), metrics, ext, status, INFO[:, loop.I_FAIL_T],
-            (Ts, N))
+    return name, store, metrics, ext, status, INFO[:, loop.I_FAIL_T], (Ts, N)
 
 
 def simulate_batch(batch: ScenarioBatch, controller: str = "paper-mpc", strategy: Any = None, *,
-                   energies: bool = False, seed: int | None = None) -> BatchResult:
+                   energies: bool = False, seed: int | None = None,
+                   trajectory_precision: str = "float64") -> BatchResult:
     """Run the closed loop for every scenario of the batch and keep the trajectories.
 
     Parameters
@@ -243,6 +304,13 @@ def simulate_batch(batch: ScenarioBatch, controller: str = "paper-mpc", strategy
         Also integrate and keep the energies of each sample (``E_*``; for energy balances).
     seed : int, optional
         Seed of the speed-sensor noise and of the strategy (``None``: ``sensors.seed``).
+    trajectory_precision : str
+        How the recorded values are kept: ``"float64"`` (the default: every value exactly as the loop computed
+        it) or ``"float32"`` (each value rounded to float32 and kept in 4 bytes, for very large batches; read
+        back as float64, the integer columns exact, the metrics and statuses unchanged: they are accumulated in
+        the loop).  Either way a batch of at least :data:`~modeshift.simulate.store.COMPACT_MIN_BATCH`
+        scenarios keeps its rows compactly (:mod:`modeshift.simulate.store`: dense rows and the samples where a
+        row departs from a prediction), read back bit for bit.
 
     Returns
     -------
@@ -257,15 +325,19 @@ def simulate_batch(batch: ScenarioBatch, controller: str = "paper-mpc", strategy
         Before anything runs: ``batch`` not a :class:`~modeshift.scenario.ScenarioBatch`
         (or with arrays not of shape ``(B,)``), an unknown ``controller``, a ``strategy``
         built for another batch size or without ``reset``/``step``, a ``seed`` outside 0 to
-        2**31 - 1, trajectories that would need more than half of the machine's memory
+        2**31 - 1, a ``trajectory_precision`` not in :data:`~modeshift.simulate.store.PRECISIONS`,
+        trajectories that would need more than half of the machine's memory
         (scenarios x samples x signals kept); while it runs: a Python strategy's :class:`~modeshift.signals.Command`
         with a field not of shape ``(B,)`` or not of its kind
         (:func:`~modeshift.signals.check_command`), one line naming the field.
     """
     check_type(energies, "energies", (bool, np.bool_), "True or False")
-    name, rec, rec1, metrics, ext, status, fail_t, (Ts, N) = _run(batch, controller, strategy, True, bool(energies),
-                                                                   seed)
-    return BatchResult(name, np.arange(N) * Ts, rec, rec1, metrics, ext, status, fail_t, {"Ts": Ts})
+    if not (isinstance(trajectory_precision, str) and trajectory_precision in PRECISIONS):
+        raise InputError(f"trajectory_precision: got {trajectory_precision!r}; allowed: one of "
+                         f"{', '.join(map(repr, PRECISIONS))}", field="trajectory_precision")
+    name, store, metrics, ext, status, fail_t, (Ts, N) = _run(batch, controller, strategy, True, bool(energies),
+                                                               seed, trajectory_precision)
+    return BatchResult(name, np.arange(N) * Ts, store, None, metrics, ext, status, fail_t, {"Ts": Ts})
 
 
 def simulate_metrics(batch: ScenarioBatch, controller: str = "paper-mpc", strategy: Any = None, *,
@@ -296,7 +368,7 @@ def simulate_metrics(batch: ScenarioBatch, controller: str = "paper-mpc", strate
     InputError
         As :func:`simulate_batch`.
     """
-    name, _, _, metrics, ext, status, _, _ = _run(batch, controller, strategy, False, False, seed)
+    name, _, metrics, ext, status, _, _ = _run(batch, controller, strategy, False, False, seed)
     return MetricsResult(name, metrics, status, ext)
 
 
