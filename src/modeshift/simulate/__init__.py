@@ -131,7 +131,9 @@ def _check_memory(B: int, N: int, n_signals: int) -> None:
     """Refuse, before allocating, a batch whose kept samples (and their table) need more than half the memory."""
     from ..cycle.checks import physical_memory_bytes
 
-    need = 2 * 8 * B * n_signals * (N + 1)  # the samples, and the trajectory table made of them
+    # the samples and the trajectory table made of them; a compact store's worst case (every predicted sample
+    # missed: an index and a value each) is as large
+    need = 2 * 8 * B * n_signals * (N + 1)
     have = physical_memory_bytes()
     if have and need > have // 2:
         raise InputError(f"batch: {B:,} scenarios x {N:,} samples x {n_signals} signals kept need "
