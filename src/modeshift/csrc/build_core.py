@@ -33,7 +33,7 @@ CONCEPTS = ("physics", "plant", "metrics", "qp", "simctl", "cycle", "loop")
 """The folders of C sources compiled into ``modeshift._core``."""
 HEADERS = ("ms_physics.h", "ms_plant.h", "ms_metrics.h", "ms_qp_sim.h", "ms_sim.h", "ms_loop.h", "ms_cycle.h")
 """The public headers in ``include/`` whose declarations the binding exposes."""
-CFLAGS = ["-O2", "-std=c11", "-ffp-contract=off", "-fno-fast-math", "-D_DEFAULT_SOURCE"]
+CFLAGS = ["-O2", "-g", "-std=c11", "-ffp-contract=off", "-fno-fast-math", "-D_DEFAULT_SOURCE"]
 
 _DEFINE = re.compile(r"^#define\s+[A-Za-z_]\w*\s+-?\d+\s*(?:/\*.*\*/)?\s*$")
 _LAYOUT_INT = re.compile(r"^#define\s+([A-Za-z_]\w*)\s+(-?\d+)\s*(?:/\*.*\*/)?\s*$")
@@ -207,6 +207,7 @@ def make_builder(absolute: bool = False) -> FFI:
         sources=sorted(name(p) for c in CONCEPTS for p in (HERE / c).glob("*.c")) + [name(p) for p in generated],
         include_dirs=[name(HERE / "include")] + [name(HERE / c) for c in (*CONCEPTS, "control")] + [name(GENERATED)],
         extra_compile_args=CFLAGS,
+        extra_link_args=CFLAGS,
         libraries=["m", "dl", "pthread"],  # dl: OSQP opened at run time (qp/ms_qp_sim.c)
     )
     return ffi
