@@ -14,25 +14,27 @@
 
 #include "ms_loop.h"
 #include "ms_physics.h"
+#include "ms_physics_inline.h"
 #include "ms_sim.h"
 #include "ms_sim_config.h"
 
 #define MS_MODE_SLIP 3
 #define MS_COMMAND_TOL_NM 1e-6 /* modeshift.metrics.extended.COMMAND_TOL_NM */
 
-void ms_envelope_bounds(const double *sp, double wm, double we, int32_t limits, int32_t slipping, double *lo,
-                        double *hi)
+/* the bounds of ms_envelope_bounds with the motor's limit lim and the engine's full-load bound hi_e (full load plus
+   the ISG's) at the speeds wm, we given */
+static inline void bounds_at(const double *sp, double lim, double hi_e, double wm, double we, int32_t limits,
+                             int32_t slipping, double *lo, double *hi)
 {
     for (int i = 0; i < 3; i++) {
         lo[i] = sp[SP_LO0 + i];
         hi[i] = sp[SP_HI0 + i];
     }
     if (limits) {
-        double lim = ms_motor_torque_limit_Nm(sp[SP_TM_MAX], sp[SP_PM_MAX], wm);
         lo[0] = -lim;
         hi[0] = lim;
         lo[2] = sp[SP_TE_MIN];
-        hi[2] = ms_engine_full_load_Nm(sp[SP_TE_PEAK], we) + sp[SP_T_ISG];
+        hi[2] = hi_e;
     }
     if (slipping) {
         double slip = we - wm;
@@ -45,6 +47,17 @@ void ms_envelope_bounds(const double *sp, double wm, double we, int32_t limits, 
     }
 }
 
+void ms_envelope_bounds(const double *sp, double wm, double we, int32_t limits, int32_t slipping, double *lo,
+                        double *hi)
+{
+    double lim = 0.0, hi_e = 0.0;
+    if (limits) {
+        lim = ms_motor_limit_inline(sp[SP_TM_MAX], sp[SP_PM_MAX], wm);
+        hi_e = ms_full_load_inline(sp[SP_TE_PEAK], we) + sp[SP_T_ISG];
+    }
+    bounds_at(sp, lim, hi_e, wm, we, limits, slipping, lo, hi);
+}
+
 /* one scenario's rows and scratch */
 typedef struct {
     const double *sp, *drv;
@@ -53,7 +66,15 @@ typedef struct {
     ms_plant_out *out;
     ms_metrics_state *ms;
     double *info, *rec, *rec1;
+    int compliant;   /* a compliant half-shaft: the vehicle speed is w_wheel R */
+    double v_per_w;  /* R (compliant) or R / i (rigid): the vehicle speed per shaft speed (ms_vehicle_speed) */
 } scenario_rows;
+
+/* ms_vehicle_speed of the scenario's state, with its factor computed once */
+static inline double speed_of(const scenario_rows *r)
+{
+    return r->compliant ? r->s->omega_wheel_rad_s * r->v_per_w : r->s->omega_m_rad_s * r->v_per_w;
+}
 
 static void start(const ms_loop_batch *b, const scenario_rows *r)
 {
@@ -77,10 +98,9 @@ static int absurd_command(const double *cmd, double T_max)
     return 0;
 }
 
-static int overflowed(const scenario_rows *r, double omega_max, double v_max)
+static int overflowed(const scenario_rows *r, double omega_max, double v, double v_max)
 {
-    return fabs(r->s->omega_m_rad_s) > omega_max || fabs(r->s->omega_e_rad_s) > omega_max
-           || fabs(ms_vehicle_speed(r->p, r->s)) > v_max;
+    return fabs(r->s->omega_m_rad_s) > omega_max || fabs(r->s->omega_e_rad_s) > omega_max || fabs(v) > v_max;
 }
 
 static int fail(double *info, int status, double t)
@@ -98,23 +118,28 @@ static int advance(const ms_loop_batch *b, const scenario_rows *r, int64_t k, do
     const double Ts = b->Ts;
     ms_plant_out *out = r->out;
     ms_plant_state *s = r->s;
+    (void)wk;
     if (!(isfinite(cmd[C_TM]) && isfinite(cmd[C_TC]) && isfinite(cmd[C_TE]) && isfinite(cmd[C_MODE])))
         return fail(r->info, MS_ST_BAD_COMMAND, t);
     if (absurd_command(cmd, r->drv[MS_D_T_MAX])) return fail(r->info, MS_ST_ABSURD_COMMAND, t);
     int64_t mode = (int64_t)cmd[C_MODE];
-    ms_envelope_bounds(sp, ym, ye, sp[SP_LIMITS] != 0.0, mode == MS_MODE_SLIP, wk + W_CLO, wk + W_CHI);
-    ms_metrics_command(r->ms, wk + W_CLO, wk + W_CHI, cmd[C_TM], cmd[C_TC], cmd[C_TE], sp + SP_DU, (int32_t)mode,
-                       ye - ym, sp[SP_DEADBAND], MS_COMMAND_TOL_NM);
-    ms_envelope_bounds(sp, ym, ye, 1, 0, wk + W_CLO, wk + W_CHI);
-    ms_metrics_envelope(r->ms, wk + W_CLO, wk + W_CHI, cmd[C_TM], cmd[C_TC], cmd[C_TE], MS_COMMAND_TOL_NM);
-    double v0 = ms_vehicle_speed(r->p, s);
+    /* the motor's limit and the engine's full-load bound at the measured speeds, for both checks */
+    double lim = ms_motor_limit_inline(sp[SP_TM_MAX], sp[SP_PM_MAX], ym);
+    double hi_e = ms_full_load_inline(sp[SP_TE_PEAK], ye) + sp[SP_T_ISG];
+    double lo[3], hi[3];
+    bounds_at(sp, lim, hi_e, ym, ye, sp[SP_LIMITS] != 0.0, mode == MS_MODE_SLIP, lo, hi);
+    ms_metrics_command(r->ms, lo, hi, cmd[C_TM], cmd[C_TC], cmd[C_TE], sp + SP_DU, (int32_t)mode, ye - ym,
+                       sp[SP_DEADBAND], MS_COMMAND_TOL_NM);
+    bounds_at(sp, lim, hi_e, ym, ye, 1, 0, lo, hi);
+    ms_metrics_envelope(r->ms, lo, hi, cmd[C_TM], cmd[C_TC], cmd[C_TE], MS_COMMAND_TOL_NM);
+    double v0 = speed_of(r);
     int32_t st = ms_loop_plant_sample(r->p, s, cmd, Ts, b->energies, out); /* step.c */
     if (st != MS_ST_OK) return fail(r->info, st, t + Ts);
-    if (overflowed(r, r->drv[MS_D_OMEGA_MAX], r->drv[MS_D_V_MAX])) return fail(r->info, MS_ST_OVERFLOW, t + Ts);
+    double v1 = speed_of(r);
+    if (overflowed(r, r->drv[MS_D_OMEGA_MAX], v1, r->drv[MS_D_V_MAX])) return fail(r->info, MS_ST_OVERFLOW, t + Ts);
     if (b->energies && !(isfinite(out->E_motor_J) && isfinite(out->E_engine_J) && isfinite(out->E_viscous_J)
                          && isfinite(out->E_road_J) && isfinite(out->E_isg_J)))
         return fail(r->info, MS_ST_BAD_STATE, t + Ts);
-    double v1 = ms_vehicle_speed(r->p, s);
     if (v1 < r->info[MS_I_MIN_V]) r->info[MS_I_MIN_V] = v1; /* Python's min(info, v1) */
     double a = (v1 - v0) / Ts;
     ms_metrics_add(r->ms, t, Ts, (int32_t)mode, s->phase, out->t_lock_s, a, out->W_fric_J, Td,
@@ -167,6 +192,8 @@ static void rows_of(const ms_loop_batch *b, int64_t j, scenario_rows *rr, ms_pla
     r.info = b->INFO + j * MS_N_INFO;
     r.rec = b->record ? b->REC + j * b->n_rec * b->N : b->REC;
     r.rec1 = b->record ? b->REC1 + j * MS_N_REC1 * (b->N + 1) : b->REC1;
+    r.compliant = r.p->k_s_Nm_rad > 0.0;
+    r.v_per_w = r.compliant ? r.p->wheel_radius_m : r.p->wheel_radius_m / r.p->gear_ratio;
     *rr = r;
 }
 
