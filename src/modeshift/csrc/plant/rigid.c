@@ -74,26 +74,31 @@ static double slip_zero(double wm, double we, double um, double cm, double Jm, d
 
 /* the vehicle's acceleration (R / i) w_m'(t) at the accelerometer instants in the segment [t0, t0 + tau) from
    the exact solution of the motor-side shaft J w' = u - c w from w0 (all remaining instants if last) */
-static void emit_acc(ms_acc_grid *g, double t0, double tau, int last, double w0, double u, double c, double J,
-                     double scale) {
+static inline __attribute__((always_inline)) void emit_acc(ms_acc_grid *g, double t0, double tau, int last,
+                                                           double w0, double u, double c, double J, double scale) {
     /* w'(t) = g e^{-c t / J}: the exponential at the segment's first instant, then from instant to instant by
        the factor e^{-c dt / J} (the instants are dt apart), one product per instant instead of an exponential */
-    const double gr = (u - c * w0) / J;
+    const double gr = (u - c * w0) / J; /* the segment's g of lin(), computed once where both are inlined */
     double e = 0.0, r = 0.0;
     int have = 0;
-    while (g->q < g->n) {
-        double tq = ms_acc_next_offset(g);
+    int32_t q = g->q;
+    const int32_t n = g->n;
+    double *buf = g->buf;
+    while (q < n) {
+        double tq = ms_max((double)(g->j0 + q) * g->dt - g->t0, 0.0); /* ms_acc_next_offset */
         if (!last && tq >= t0 + tau) break;
         if (!have) {
-            e = exp(-c * ms_max(tq - t0, 0.0) / J);
+            double x = -c * ms_max(tq - t0, 0.0) / J;
+            e = x == 0.0 ? 1.0 : exp(x); /* exp(+-0) = 1 exactly: the segment starts on an instant */
             r = exp(-c * g->dt / J);
             have = 1;
         } else {
             e *= r;
         }
-        g->buf[g->q] = scale * (gr * e);
-        g->q += 1;
+        buf[q] = scale * (gr * e);
+        q += 1;
     }
+    g->q = q;
 }
 
 void ms_phi_fill(int64_t n, const double *z, double *phi1, double *phi2) {
