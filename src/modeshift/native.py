@@ -100,10 +100,17 @@ def _field_format(t):  # type: ignore[no-untyped-def]
     return _C_TYPES[t.cname]
 
 
+SPLIT_CHUNKS_PER_THREAD = 16
+"""The ranges :func:`run_split` cuts a batch into, per thread (at most; a range has one scenario at least)."""
+
+
 def run_split(fn: Any, b: Any, B: int, threads: int) -> None:
-    """``fn(b, j0, j1)`` over the scenarios ``0 <= j < B``, split into ``threads`` contiguous ranges run at once
-    (the first on the caller's thread): a C loop of the core over a batch (cffi releases the interpreter's lock
-    during each call, and the loops' ranges share nothing they write).
+    """``fn(b, j0, j1)`` over the scenarios ``0 <= j < B``, on ``threads`` threads at once (the first is the
+    caller's): a C loop of the core over a batch (cffi releases the interpreter's lock during each call, and the
+    loops' ranges share nothing they write).  The batch is cut into contiguous ranges
+    (:data:`SPLIT_CHUNKS_PER_THREAD` per thread), each thread taking the next range left when it is done with its
+    own, so that a thread slowed down by the machine's other work leaves its ranges to the others; every scenario
+    is run whole by one thread, so the results do not depend on the split.
 
     Parameters
     ----------
@@ -116,11 +123,26 @@ def run_split(fn: Any, b: Any, B: int, threads: int) -> None:
     threads : int
         Threads (at least 1, at most ``B`` are used).
     """
-    threads = max(1, min(int(threads), int(B)))
-    cuts = [B * i // threads for i in range(threads + 1)]
-    workers = [threading.Thread(target=fn, args=(b, cuts[i], cuts[i + 1]), daemon=True) for i in range(1, threads)]
+    B = int(B)
+    threads = max(1, min(int(threads), B))
+    if threads == 1:
+        fn(b, 0, B)
+        return
+    n = min(B, threads * SPLIT_CHUNKS_PER_THREAD)
+    cuts = iter([(B * i // n, B * (i + 1) // n) for i in range(n)])
+    lock = threading.Lock()
+
+    def work() -> None:
+        while True:
+            with lock:
+                r = next(cuts, None)
+            if r is None:
+                return
+            fn(b, r[0], r[1])
+
+    workers = [threading.Thread(target=work, daemon=True) for _ in range(1, threads)]
     for w in workers:
         w.start()
-    fn(b, cuts[0], cuts[1])  # the first range on the caller's thread
+    work()  # the caller's thread takes ranges too
     for w in workers:
         w.join()
