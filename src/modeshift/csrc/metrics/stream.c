@@ -122,9 +122,12 @@ static inline void cabin_jerk(double t, double t0, double t_end, double y0, doub
                               double *cab_all, double *cab_tail) {
     if (t >= t0) { /* the jerk is needed only from the transition start on */
         double j = ((y0 + y2) + y4) + d * u;
-        double jabs = isfinite(j) ? fabs(j) : -INFINITY;
-        *cab_all = ms_max(*cab_all, jabs);
-        if (t <= t_end) *cab_tail = ms_max(*cab_tail, jabs);
+        double jabs = fabs(j);
+        /* a jerk that is not finite counts as -inf, which leaves both maxima as they are */
+        if (jabs < INFINITY) {
+            *cab_all = ms_max(*cab_all, jabs);
+            if (t <= t_end) *cab_tail = ms_max(*cab_tail, jabs);
+        }
     }
 }
 
