@@ -26,6 +26,13 @@ static inline double ms_phi2(double z) {
     return (expm1(z) - z) / (z * z);
 }
 
+/* ms_phi1(z) and ms_phi2(z) with one expm1 for both (the same values) */
+static inline void ms_phi12(double z, double *phi1, double *phi2) {
+    double em = fabs(z) < 1e-5 ? 0.0 : expm1(z); /* ms_phi2 needs it only where ms_phi1 does (|z| >= 1e-3) */
+    *phi1 = fabs(z) < 1e-5 ? 1.0 + z * (0.5 + z / 6.0) : em / z;
+    *phi2 = fabs(z) < 1e-3 ? 0.5 + z * (1.0 / 6.0 + z * (1.0 / 24.0 + z / 120.0)) : (em - z) / (z * z);
+}
+
 /* the armed lock-up commands, which take over at synchronisation inside a sample (both plants) */
 static inline void ms_armed_commands(const ms_plant_params *p, double T_m_lk, double T_c_lk, double T_e_lk,
                                      int eng_on, double *Tm, double *Te, double *cap_k, double *cap_s) {

@@ -20,7 +20,11 @@
 /* exact solution of J w' = u - c w after time t */
 static inline double lin(double w0, double u, double c, double J, double t) {
     double g = (u - c * w0) / J;
-    return w0 + g * t * ms_phi1(-c * t / J);
+    double gt = g * t;
+    /* a shaft at rest under no net torque (g t = 0): w0 + g t phi1 is w0 + g t for any finite phi1 >= 0, which
+       phi1(z) is for every z <= 700 */
+    if (gt == 0.0 && -c * t / J <= 700.0) return w0 + gt;
+    return w0 + gt * ms_phi1(-c * t / J);
 }
 
 /* lin with phi1(-c t / J) given (a whole sample of a shaft whose c does not depend on the speed) */
@@ -195,7 +199,16 @@ void ms_rigid_step(const ms_plant_params *p, ms_plant_state *s, double Tm, doubl
             double alpha = Te - Je * u / Jt;
             double beta = -be + Je * c / Jt;
             double Tn0 = alpha + beta * w0;
-            double w1 = (whole && k2 == 0.0) ? lin_phi(w0, u, c, Jt, rem, p->phi1_t) : lin(w0, u, c, Jt, rem);
+            double w1, phi2_rem = 0.0; /* phi2 of the whole remaining segment, with its phi1 (one expm1 for both) */
+            int have_phi2 = 0;
+            if (whole && k2 == 0.0) {
+                w1 = lin_phi(w0, u, c, Jt, rem, p->phi1_t);
+            } else {
+                double phi1_rem;
+                ms_phi12(-c * rem / Jt, &phi1_rem, &phi2_rem);
+                have_phi2 = 1;
+                w1 = lin_phi(w0, u, c, Jt, rem, phi1_rem); /* lin(w0, u, c, Jt, rem) */
+            }
             double Tn1 = alpha + beta * w1;
             double tau;
             int tgt_sign;
@@ -220,6 +233,8 @@ void ms_rigid_step(const ms_plant_params *p, ms_plant_state *s, double Tm, doubl
                 double wint;
                 if (whole && k2 == 0.0 && tau == rem) {
                     wint = lin_int_phi(w0, u, c, Jt, tau, p->phi2_t);
+                } else if (have_phi2 && tau == rem) {
+                    wint = lin_int_phi(w0, u, c, Jt, tau, phi2_rem); /* lin_int(w0, u, c, Jt, tau) */
                 } else {
                     wint = lin_int(w0, u, c, Jt, tau);
                 }
@@ -252,9 +267,19 @@ void ms_rigid_step(const ms_plant_params *p, ms_plant_state *s, double Tm, doubl
             double ce = be;
             double ue = Te - Tc;
             double wm1, we1;
+            double phi2_m = 0.0, phi2_e = 0.0; /* slipping: phi2 of the whole remaining segment of each shaft */
+            int have_phi2 = 0;
             if (whole && k2 == 0.0) {
                 wm1 = lin_phi(wm, um, cm, Jm, rem, p->phi1_m);
                 we1 = lin_phi(we, ue, ce, Je, rem, p->phi1_e);
+            } else if (ph == MS_SLIP) {
+                /* lin() of each shaft, with the phi2 the slip's integral takes (one expm1 for both) */
+                double phi1_m, phi1_e;
+                ms_phi12(-cm * rem / Jm, &phi1_m, &phi2_m);
+                ms_phi12(-ce * rem / Je, &phi1_e, &phi2_e);
+                have_phi2 = 1;
+                wm1 = lin_phi(wm, um, cm, Jm, rem, phi1_m);
+                we1 = lin_phi(we, ue, ce, Je, rem, phi1_e);
             } else {
                 wm1 = lin(wm, um, cm, Jm, rem);
                 we1 = lin(we, ue, ce, Je, rem);
@@ -298,6 +323,8 @@ void ms_rigid_step(const ms_plant_params *p, ms_plant_state *s, double Tm, doubl
                 double sint;
                 if (whole && k2 == 0.0 && tau == rem) {
                     sint = (lin_int_phi(we, ue, ce, Je, tau, p->phi2_e) - lin_int_phi(wm, um, cm, Jm, tau, p->phi2_m));
+                } else if (have_phi2 && tau == rem) {
+                    sint = (lin_int_phi(we, ue, ce, Je, tau, phi2_e) - lin_int_phi(wm, um, cm, Jm, tau, phi2_m));
                 } else {
                     sint = lin_int(we, ue, ce, Je, tau) - lin_int(wm, um, cm, Jm, tau);
                 }

@@ -135,12 +135,9 @@ static void span(const ms_plant_params *p, ms_plant_state *s, double T_m, double
                 double ze = -p->b_e_Nms_rad * dt / p->J_e_kg_m2;
                 double zt = -(p->b_m_Nms_rad + p->b_e_Nms_rad + p->c_lin_Nms_rad) * dt /
                             (p->J_m_eq_kg_m2 + p->J_e_kg_m2);
-                q.phi1_m = ms_phi1(zm);
-                q.phi2_m = ms_phi2(zm);
-                q.phi1_e = ms_phi1(ze);
-                q.phi2_e = ms_phi2(ze);
-                q.phi1_t = ms_phi1(zt);
-                q.phi2_t = ms_phi2(zt);
+                ms_phi12(zm, &q.phi1_m, &q.phi2_m); /* ms_phi1(zm), ms_phi2(zm) */
+                ms_phi12(ze, &q.phi1_e, &q.phi2_e);
+                ms_phi12(zt, &q.phi1_t, &q.phi2_t);
             }
             int r = half > 0.0 ? bl_region(s->twist_rad, half) : 0;
             int piece_last = last && b == h;
