@@ -6,6 +6,7 @@
 
 #include "ms_cycle.h"
 #include "ms_physics.h"
+#include "ms_physics_inline.h"
 #include "ms_sim.h"
 #include "ms_sim_config.h"
 
@@ -32,13 +33,13 @@ void ms_cycle_reset(const double *cp, double *cs)
 }
 
 /* the motor's rating, the one rule of the plant's actuators and the limiter */
-static double motor_limit(const double *cp, double wm)
+static inline double motor_limit(const double *cp, double wm)
 {
-    return ms_motor_torque_limit_Nm(cp[MS_CP_TM_MAX], cp[MS_CP_PM_MAX], wm);
+    return ms_motor_limit_inline(cp[MS_CP_TM_MAX], cp[MS_CP_PM_MAX], wm); /* ms_motor_torque_limit_Nm */
 }
 
 /* an empty battery cannot drive the motor */
-static double drive_limit(const double *cp, double wm, double soc)
+static inline double drive_limit(const double *cp, double wm, double soc)
 {
     return soc > 0.0 ? motor_limit(cp, wm) : 0.0;
 }
@@ -55,7 +56,7 @@ static double full_load(const double *cp, double we)
     return cp[MS_CP_TE_PEAK] * (fs[j] + (fs[j + 1] - fs[j]) * (n - xs[j]) / (xs[j + 1] - xs[j]));
 }
 
-static double regen_limit(const double *cp, double wm, double soc)
+static inline double regen_limit(const double *cp, double wm, double soc)
 {
     double v = wm * cp[MS_CP_R_OVER_I];
     if (soc >= cp[MS_CP_SOC_MAX] || v < cp[MS_CP_V_REGEN]) return 0.0;

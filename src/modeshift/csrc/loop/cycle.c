@@ -15,6 +15,12 @@
 #define POST_S 0.5 /* the comfort window after a transition's end, s */
 
 static inline double py_max(double a, double b) { return b > a ? b : a; }
+
+/* ms_vehicle_speed with its rigid factor R / i given */
+static inline double speed(const ms_plant_params *p, const ms_plant_state *s, double R_over_i)
+{
+    return p->k_s_Nm_rad > 0.0 ? s->omega_wheel_rad_s * p->wheel_radius_m : s->omega_m_rad_s * R_over_i;
+}
 static inline double py_min(double a, double b) { return b < a ? b : a; }
 
 /* the running numbers of one scenario's run that are not its results row */
@@ -126,7 +132,7 @@ static void cycle_one(const ms_cycle_batch *b, int64_t j, double *cmd, double *w
              * motor shaft's net torque over the sample is zero */
             s->T_brake_Nm = cmd[C_TM] - p->L0_Nm;
         const double wm0 = s->omega_m_rad_s, we0 = s->omega_e_rad_s;
-        const double v0 = ms_vehicle_speed(p, s);
+        const double v0 = speed(p, s, R_over_i);
         int32_t st = ms_loop_plant_sample(p, s, cmd, Ts, b->energies, out); /* step.c */
         if (st != MS_ST_OK) {
             res[MS_R_STATUS] = st == MS_ST_EVENT_BUDGET ? MS_CY_BUDGET : MS_CY_BAD_STATE;
@@ -143,7 +149,7 @@ static void cycle_one(const ms_cycle_batch *b, int64_t j, double *cmd, double *w
             if (locked) s->omega_e_rad_s = 0.0;
         }
         const double wm1 = s->omega_m_rad_s, we1 = s->omega_e_rad_s;
-        const double v1 = ms_vehicle_speed(p, s);
+        const double v1 = speed(p, s, R_over_i);
         const double a = (v1 - v0) / Ts;
         const double jerk = k > 0 ? (a - a_prev) / Ts : 0.0;
         a_prev = a;
