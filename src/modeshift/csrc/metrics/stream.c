@@ -65,11 +65,15 @@ void ms_metrics_add(ms_metrics_state *ms, double t, double Ts, int32_t mode, int
     if (k == 0 || ms->prev_locked == 0) {
         ms->pre = ms->all;
         extrema_empty(&ms->tail);
-        ms_window_sums *sums[3] = {&ms->vdv4, &ms->wd4, &ms->hole};
-        for (int q = 0; q < 3; q++) {
-            sums[q]->pre = sums[q]->all;
-            sums[q]->tail = sums[q]->all;
-        }
+        /* each sum's pre and tail from its all: the three read before any is written (a copy that reads what it
+           has just half written waits for the write) */
+        const double vdv4 = ms->vdv4.all, wd4 = ms->wd4.all, hole = ms->hole.all;
+        ms->vdv4.pre = vdv4;
+        ms->vdv4.tail = vdv4;
+        ms->wd4.pre = wd4;
+        ms->wd4.tail = wd4;
+        ms->hole.pre = hole;
+        ms->hole.tail = hole;
         ms->cab_pre = ms->cab_all;
         ms->cab_tail = -INFINITY;
         ms->cand = k;
