@@ -12,6 +12,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "ms_cabin_log.h"
 #include "ms_loop.h"
 #include "ms_physics.h"
 #include "ms_physics_inline.h"
@@ -112,7 +113,7 @@ static int fail(double *info, int status, double t)
 
 /* the command over sample k and everything booked; 0 once the run cannot go on */
 static int advance(const ms_loop_batch *b, const scenario_rows *r, int64_t k, double t, double ym, double ye,
-                   double Td, const double *cmd, double *wk)
+                   double Td, const double *cmd, double *wk, int cabin)
 {
     const double *sp = r->sp;
     const double Ts = b->Ts;
@@ -144,7 +145,7 @@ static int advance(const ms_loop_batch *b, const scenario_rows *r, int64_t k, do
     double a = (v1 - v0) / Ts;
     ms_metrics_add(r->ms, t, Ts, (int32_t)mode, s->phase, out->t_lock_s, a, out->W_fric_J, Td,
                    out->T_m_Nm + out->T_c_Nm, b->post, b->post_x, b->sos);
-    ms_metrics_cabin(r->ms, out, b->sos + 3 * 6);
+    if (cabin) ms_metrics_cabin(r->ms, out, b->sos + 3 * 6); /* else kept for after the run (ms_cabin_log.h) */
     if (b->record) {
         const int64_t N = b->N, N1 = b->N + 1;
         double *rec = r->rec + k, *rec1 = r->rec1 + k + 1;
@@ -197,28 +198,93 @@ static void rows_of(const ms_loop_batch *b, int64_t j, scenario_rows *rr, ms_pla
     *rr = r;
 }
 
+/* one scenario of a run: its rows, its strategy's rows, its command and scratch */
+typedef struct {
+    scenario_rows r;
+    double *ss, *ls;
+    const double *lp;
+    const int64_t *li;
+    double *cmd, *wk;
+} lane;
+
+static void lane_start(const ms_loop_batch *b, int64_t j, lane *L, double *cmd, double *wk, ms_plant_out *out_scratch)
+{
+    L->ss = b->SS + j * N_SS;
+    L->ls = b->LS + j * b->n_ls;
+    L->lp = b->LP + j * b->n_lp;
+    L->li = b->LI + j * b->n_li;
+    L->cmd = cmd;
+    L->wk = wk;
+    rows_of(b, j, &L->r, out_scratch);
+    memset(wk, 0, sizeof(double) * N_WORK); /* the scratch starts clean for every scenario */
+    start(b, &L->r);
+    ms_sim_strategy_reset(b->law, b->est_kind, L->r.sp, L->ss, L->lp, L->ls, b->n_ls);
+}
+
+/* sample k of a scenario (its cabin filter too where cabin); 0 once the run cannot go on */
+static int lane_sample(const ms_loop_batch *b, const lane *L, int64_t k, int cabin)
+{
+    const scenario_rows *r = &L->r;
+    double t = k * b->Ts;
+    /* the sensors: the driver's demand min(T_dem0 + rate t, T_dem_max) and the speed readings */
+    double d = r->drv[MS_D_T0] + r->drv[MS_D_RATE] * t, dmax = r->drv[MS_D_MAX];
+    double Td = dmax < d ? dmax : d; /* Python's min(d, dmax) */
+    double ym, ye;
+    ms_loop_sense(r->p, r->s, b->seed, &ym, &ye);
+    ms_sim_strategy_step(b->law, b->est_kind, b->lim_kind, r->sp, L->ss, L->lp, L->ls, t, ym, ye, Td, L->cmd, L->wk,
+                         L->li, b->n_ls);
+    return advance(b, r, k, t, ym, ye, Td, L->cmd, L->wk, cabin);
+}
+
 static void run_one(const ms_loop_batch *b, int64_t j, double *cmd, double *wk, ms_plant_out *out_scratch)
 {
-    scenario_rows r;
-    double *ss = b->SS + j * N_SS, *ls = b->LS + j * b->n_ls;
-    const double *lp = b->LP + j * b->n_lp;
-    const int64_t *li = b->LI + j * b->n_li;
-    rows_of(b, j, &r, out_scratch);
-    memset(wk, 0, sizeof(double) * N_WORK); /* the scratch starts clean for every scenario */
-    start(b, &r);
-    ms_sim_strategy_reset(b->law, b->est_kind, r.sp, ss, lp, ls, b->n_ls);
+    lane L;
+    lane_start(b, j, &L, cmd, wk, out_scratch);
+    for (int64_t k = 0; k < b->N; k++)
+        if (!lane_sample(b, &L, k, 1)) break;
+    finish(b, &L.r, b->RES + j);
+}
+
+/* scenario j's whole run, its accelerometer samples kept in log for the cabin filter after the run; 1 if they all are,
+   0 if the log could not grow (the filter then caught up and went on sample by sample) */
+static int run_logged(const ms_loop_batch *b, int64_t j, lane *L, ms_cabin_log *log, double *cmd, double *wk,
+                      ms_plant_out *out_scratch)
+{
+    const double *filt = b->sos + 3 * 6;
+    int logged = 1;
+    lane_start(b, j, L, cmd, wk, out_scratch);
+    ms_cabin_log_start(log, L->r.ms);
     for (int64_t k = 0; k < b->N; k++) {
-        double t = k * b->Ts;
-        /* the sensors: the driver's demand min(T_dem0 + rate t, T_dem_max) and the speed readings */
-        double d = r.drv[MS_D_T0] + r.drv[MS_D_RATE] * t, dmax = r.drv[MS_D_MAX];
-        double Td = dmax < d ? dmax : d; /* Python's min(d, dmax) */
-        double ym, ye;
-        ms_loop_sense(r.p, r.s, b->seed, &ym, &ye);
-        ms_sim_strategy_step(b->law, b->est_kind, b->lim_kind, r.sp, ss, lp, ls, t, ym, ye, Td, cmd, wk, li,
-                             b->n_ls);
-        if (!advance(b, &r, k, t, ym, ye, Td, cmd, wk)) break;
+        if (!lane_sample(b, L, k, !logged)) break;
+        if (logged && !ms_cabin_log_add(log, L->r.ms, k, L->r.out)) {
+            ms_metrics_state *ms = L->r.ms;
+            ms_cabin_log_run(ms, log, NULL, NULL, filt); /* the samples before k */
+            if (ms->cand == k) { /* ms_metrics_add started a candidate at k, before the maxima were there */
+                ms->cab_pre = ms->cab_all;
+                ms->cab_tail = -INFINITY;
+            }
+            ms_metrics_cabin(ms, L->r.out, filt);
+            logged = 0;
+        }
     }
-    finish(b, &r, b->RES + j);
+    return logged;
+}
+
+/* scenarios j and j + 1 one after the other as run_one runs them, their cabin filters after both runs, side by side
+   (each one's operations those it has after each of its samples: ms_cabin_log.h) */
+static void run_pair(const ms_loop_batch *b, int64_t j, double *cmd, double *wk, ms_plant_out *out_scratch,
+                     ms_cabin_log log[2])
+{
+    const double *filt = b->sos + 3 * 6;
+    lane L[2];
+    int logged[2];
+    for (int i = 0; i < 2; i++) logged[i] = run_logged(b, j + i, &L[i], &log[i], cmd, wk, out_scratch);
+    if (logged[0] && logged[1])
+        ms_cabin_log_run(L[0].r.ms, &log[0], L[1].r.ms, &log[1], filt);
+    else
+        for (int i = 0; i < 2; i++)
+            if (logged[i]) ms_cabin_log_run(L[i].r.ms, &log[i], NULL, NULL, filt);
+    for (int i = 0; i < 2; i++) finish(b, &L[i].r, b->RES + j + i);
 }
 
 void ms_loop_strategy_reset(int32_t law, int32_t est_kind, int64_t n, const double *SP, double *SS, const double *LP,
@@ -232,7 +298,12 @@ void ms_loop_run(const ms_loop_batch *b, int64_t j0, int64_t j1)
 {
     double cmd[N_CMD], wk[N_WORK];
     ms_plant_out out;
-    for (int64_t j = j0; j < j1; j++) run_one(b, j, cmd, wk, &out);
+    ms_cabin_log log[2]; /* grown as needed, kept from pair to pair */
+    memset(log, 0, sizeof(log));
+    int64_t j = j0;
+    for (; j + 1 < j1; j += 2) run_pair(b, j, cmd, wk, &out, log);
+    for (; j < j1; j++) run_one(b, j, cmd, wk, &out);
+    for (int i = 0; i < 2; i++) ms_cabin_log_free(&log[i]);
 }
 
 /* ---- the loop of a strategy written in Python (ms_loop.h): the same start, advance and finish, the batch sample
@@ -269,7 +340,7 @@ void ms_loop_sample_advance(const ms_loop_batch *b, int64_t k, const double *TD,
     for (int64_t j = 0; j < b->B; j++) {
         if (!ALIVE[j]) continue;
         rows_of(b, j, &r, &out);
-        ALIVE[j] = (uint8_t)advance(b, &r, k, t, YM[j], YE[j], TD[j], CMD + j * N_CMD, wk);
+        ALIVE[j] = (uint8_t)advance(b, &r, k, t, YM[j], YE[j], TD[j], CMD + j * N_CMD, wk, 1);
     }
 }
 

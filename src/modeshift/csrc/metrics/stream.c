@@ -3,11 +3,9 @@
  * numbers from whole trajectories).  Compiled with -ffp-contract=off: every operation in the order written. */
 #include <math.h>
 #include <string.h>
-#if defined(__SSE2__)
-#include <emmintrin.h>
-#endif
 #include "ms_common.h"
 #include "ms_metrics.h"
+#include "ms_cabin_inline.h"
 
 #define MODE_SPEEDUP 2
 #define MODE_SLIP 3
@@ -120,120 +118,14 @@ void ms_metrics_add(ms_metrics_state *ms, double t, double Ts, int32_t mode, int
     ms->k = k + 1;
 }
 
-/* the cabin jerk of one accelerometer instant t with the filter's state y0, y2, y4 and input u: its largest magnitude
-   from t_0 and up to the comfort window's end */
-static inline void cabin_jerk(double t, double t0, double t_end, double y0, double y2, double y4, double d, double u,
-                              double *cab_all, double *cab_tail) {
-    if (t >= t0) { /* the jerk is needed only from the transition start on */
-        double j = ((y0 + y2) + y4) + d * u;
-        double jabs = fabs(j);
-        /* a jerk that is not finite counts as -inf, which leaves both maxima as they are */
-        if (jabs < INFINITY) {
-            *cab_all = ms_max(*cab_all, jabs);
-            if (t <= t_end) *cab_tail = ms_max(*cab_tail, jabs);
-        }
-    }
-}
-
 void ms_metrics_cabin(ms_metrics_state *ms, const ms_plant_out *out, const double *filt) {
-    /* the accelerometer samples of the sample just added (ms_metrics_add first): the filter, exact for an input
-       linear between its samples, in the modal form of modeshift.metrics.cabin.cabin_filter_modal:
-       y_{q+1} = Phi y_q + G u_q with Phi three blocks [[a, b], [-b, a]], the jerk of the filtered acceleration
-       j_q = y_q[0] + y_q[2] + y_q[4] + d u_q; its largest magnitude from t_0 and up to the comfort window's
-       end; the filter starts at rest for its first sample (y_ss u) */
-    const double *R = filt;
-    const double *G = filt + MS_CAB_N;
-    const double *ys = G + MS_CAB_N;
-    const double d = ys[MS_CAB_N];
-    double y0 = ms->cab_x[0], y1 = ms->cab_x[1], y2 = ms->cab_x[2], y3 = ms->cab_x[3], y4 = ms->cab_x[4],
-           y5 = ms->cab_x[5];
-    double u_prev = ms->cab_u_prev;
-    const double t0 = ms->t0_s, t_end = ms->cand_end_comfort_s, ta = out->acc_t0_s, dt = out->acc_dt_s;
-    double cab_all = ms->cab_all, cab_tail = ms->cab_tail;
-    const int32_t n = out->n_acc;
-    const double *acc = out->acc_m_s2;
-    int32_t q = 0;
-    if (!ms->cab_started && n > 0) {
-        /* the filter's first sample: at rest (y_ss u) */
-        double u = acc[0];
-        y0 = ys[0] * u;
-        y1 = ys[1] * u;
-        y2 = ys[2] * u;
-        y3 = ys[3] * u;
-        y4 = ys[4] * u;
-        y5 = ys[5] * u;
-        u_prev = u;
-        ms->cab_started = 1;
-        cabin_jerk(ta + 0 * dt, t0, t_end, y0, y2, y4, d, u, &cab_all, &cab_tail);
-        q = 1;
-    }
-#if defined(__SSE2__)
-    /* the same products and sums two lanes at a time: block i's state [y_2i, y_2i+1] times [a, a] plus its swap
-       [y_2i+1, y_2i] times [b, -b] (x + (-b) y is x - b y exactly), plus [G_2i, G_2i+1] u; each block's
-       recursion is the only chain from instant to instant */
-    {
-        const __m128d A0 = _mm_set1_pd(R[0]), B0 = _mm_set_pd(-R[1], R[1]);
-        const __m128d A1 = _mm_set1_pd(R[2]), B1 = _mm_set_pd(-R[3], R[3]);
-        const __m128d A2 = _mm_set1_pd(R[4]), B2 = _mm_set_pd(-R[5], R[5]);
-        const __m128d G0 = _mm_loadu_pd(G), G1 = _mm_loadu_pd(G + 2), G2 = _mm_loadu_pd(G + 4);
-        __m128d Y0 = _mm_set_pd(y1, y0), Y1 = _mm_set_pd(y3, y2), Y2 = _mm_set_pd(y5, y4);
-        for (; q < n; q++) {
-            double u = acc[q];
-            double t = ta + q * dt;
-            const __m128d U = _mm_set1_pd(u_prev);
-            Y0 = _mm_add_pd(_mm_add_pd(_mm_mul_pd(A0, Y0), _mm_mul_pd(B0, _mm_shuffle_pd(Y0, Y0, 1))),
-                            _mm_mul_pd(G0, U));
-            Y1 = _mm_add_pd(_mm_add_pd(_mm_mul_pd(A1, Y1), _mm_mul_pd(B1, _mm_shuffle_pd(Y1, Y1, 1))),
-                            _mm_mul_pd(G1, U));
-            Y2 = _mm_add_pd(_mm_add_pd(_mm_mul_pd(A2, Y2), _mm_mul_pd(B2, _mm_shuffle_pd(Y2, Y2, 1))),
-                            _mm_mul_pd(G2, U));
-            u_prev = u;
-            cabin_jerk(t, t0, t_end, _mm_cvtsd_f64(Y0), _mm_cvtsd_f64(Y1), _mm_cvtsd_f64(Y2), d, u, &cab_all,
-                       &cab_tail);
-        }
-        double v[6];
-        _mm_storeu_pd(v, Y0);
-        _mm_storeu_pd(v + 2, Y1);
-        _mm_storeu_pd(v + 4, Y2);
-        y0 = v[0];
-        y1 = v[1];
-        y2 = v[2];
-        y3 = v[3];
-        y4 = v[4];
-        y5 = v[5];
-    }
-#else
-    {
-        const double a0 = R[0], b0 = R[1], a1 = R[2], b1 = R[3], a2 = R[4], b2 = R[5];
-        for (; q < n; q++) {
-            double u = acc[q];
-            double t = ta + q * dt;
-            double n0 = (a0 * y0 + b0 * y1) + G[0] * u_prev;
-            double n1 = (a0 * y1 - b0 * y0) + G[1] * u_prev;
-            double n2 = (a1 * y2 + b1 * y3) + G[2] * u_prev;
-            double n3 = (a1 * y3 - b1 * y2) + G[3] * u_prev;
-            double n4 = (a2 * y4 + b2 * y5) + G[4] * u_prev;
-            double n5 = (a2 * y5 - b2 * y4) + G[5] * u_prev;
-            y0 = n0;
-            y1 = n1;
-            y2 = n2;
-            y3 = n3;
-            y4 = n4;
-            y5 = n5;
-            u_prev = u;
-            cabin_jerk(t, t0, t_end, y0, y2, y4, d, u, &cab_all, &cab_tail);
-        }
-    }
-#endif
-    ms->cab_x[0] = y0;
-    ms->cab_x[1] = y1;
-    ms->cab_x[2] = y2;
-    ms->cab_x[3] = y3;
-    ms->cab_x[4] = y4;
-    ms->cab_x[5] = y5;
-    ms->cab_u_prev = u_prev;
-    ms->cab_all = cab_all;
-    ms->cab_tail = cab_tail;
+    /* the accelerometer samples of the sample just added (ms_metrics_add first) through the cabin filter
+       (ms_cabin_inline.h) */
+    ms_cab_state c;
+    ms_cab_load(&c, ms);
+    ms_cab_sample(&c, filt, out->acc_m_s2, out->n_acc, out->acc_t0_s, out->acc_dt_s, ms->t0_s,
+                  ms->cand_end_comfort_s);
+    ms_cab_store(&c, ms);
 }
 
 static int outside(const double *lo, const double *hi, double u0, double u1, double u2, double tol) {
