@@ -5,6 +5,7 @@
 #include <string.h>
 #include "ms_common.h"
 #include "ms_metrics.h"
+#include "ms_cabin_inline.h"
 
 #define MODE_SPEEDUP 2
 #define MODE_SLIP 3
@@ -62,11 +63,15 @@ void ms_metrics_add(ms_metrics_state *ms, double t, double Ts, int32_t mode, int
     if (k == 0 || ms->prev_locked == 0) {
         ms->pre = ms->all;
         extrema_empty(&ms->tail);
-        ms_window_sums *sums[3] = {&ms->vdv4, &ms->wd4, &ms->hole};
-        for (int q = 0; q < 3; q++) {
-            sums[q]->pre = sums[q]->all;
-            sums[q]->tail = sums[q]->all;
-        }
+        /* each sum's pre and tail from its all: the three read before any is written (a copy that reads what it
+           has just half written waits for the write) */
+        const double vdv4 = ms->vdv4.all, wd4 = ms->wd4.all, hole = ms->hole.all;
+        ms->vdv4.pre = vdv4;
+        ms->vdv4.tail = vdv4;
+        ms->wd4.pre = wd4;
+        ms->wd4.tail = wd4;
+        ms->hole.pre = hole;
+        ms->hole.tail = hole;
         ms->cab_pre = ms->cab_all;
         ms->cab_tail = -INFINITY;
         ms->cand = k;
@@ -114,68 +119,13 @@ void ms_metrics_add(ms_metrics_state *ms, double t, double Ts, int32_t mode, int
 }
 
 void ms_metrics_cabin(ms_metrics_state *ms, const ms_plant_out *out, const double *filt) {
-    /* the accelerometer samples of the sample just added (ms_metrics_add first): the filter, exact for an input
-       linear between its samples, in the modal form of modeshift.metrics.cabin.cabin_filter_modal:
-       y_{q+1} = Phi y_q + G u_q with Phi three blocks [[a, b], [-b, a]], the jerk of the filtered acceleration
-       j_q = y_q[0] + y_q[2] + y_q[4] + d u_q; its largest magnitude from t_0 and up to the comfort window's
-       end; the filter starts at rest for its first sample (y_ss u) */
-    const double *R = filt;
-    const double *G = filt + MS_CAB_N;
-    const double *ys = G + MS_CAB_N;
-    const double d = ys[MS_CAB_N];
-    const double a0 = R[0], b0 = R[1], a1 = R[2], b1 = R[3], a2 = R[4], b2 = R[5];
-    /* the state in locals (three blocks of two): each block's recursion is the only chain from sample to sample */
-    double y0 = ms->cab_x[0], y1 = ms->cab_x[1], y2 = ms->cab_x[2], y3 = ms->cab_x[3], y4 = ms->cab_x[4],
-           y5 = ms->cab_x[5];
-    double u_prev = ms->cab_u_prev;
-    int started = ms->cab_started;
-    const double t0 = ms->t0_s, t_end = ms->cand_end_comfort_s, ta = out->acc_t0_s, dt = out->acc_dt_s;
-    double cab_all = ms->cab_all, cab_tail = ms->cab_tail;
-    const int32_t n = out->n_acc;
-    const double *acc = out->acc_m_s2;
-    for (int32_t q = 0; q < n; q++) {
-        double u = acc[q];
-        double t = ta + q * dt;
-        if (!started) {
-            y0 = ys[0] * u;
-            y1 = ys[1] * u;
-            y2 = ys[2] * u;
-            y3 = ys[3] * u;
-            y4 = ys[4] * u;
-            y5 = ys[5] * u;
-            started = 1;
-        } else {
-            double n0 = (a0 * y0 + b0 * y1) + G[0] * u_prev;
-            double n1 = (a0 * y1 - b0 * y0) + G[1] * u_prev;
-            double n2 = (a1 * y2 + b1 * y3) + G[2] * u_prev;
-            double n3 = (a1 * y3 - b1 * y2) + G[3] * u_prev;
-            double n4 = (a2 * y4 + b2 * y5) + G[4] * u_prev;
-            double n5 = (a2 * y5 - b2 * y4) + G[5] * u_prev;
-            y0 = n0;
-            y1 = n1;
-            y2 = n2;
-            y3 = n3;
-            y4 = n4;
-            y5 = n5;
-        }
-        u_prev = u;
-        if (t >= t0) { /* the jerk is needed only from the transition start on */
-            double j = ((y0 + y2) + y4) + d * u;
-            double jabs = isfinite(j) ? fabs(j) : -INFINITY;
-            cab_all = ms_max(cab_all, jabs);
-            if (t <= t_end) cab_tail = ms_max(cab_tail, jabs);
-        }
-    }
-    ms->cab_x[0] = y0;
-    ms->cab_x[1] = y1;
-    ms->cab_x[2] = y2;
-    ms->cab_x[3] = y3;
-    ms->cab_x[4] = y4;
-    ms->cab_x[5] = y5;
-    ms->cab_u_prev = u_prev;
-    ms->cab_started = started;
-    ms->cab_all = cab_all;
-    ms->cab_tail = cab_tail;
+    /* the accelerometer samples of the sample just added (ms_metrics_add first) through the cabin filter
+       (ms_cabin_inline.h) */
+    ms_cab_state c;
+    ms_cab_load(&c, ms);
+    ms_cab_sample(&c, filt, out->acc_m_s2, out->n_acc, out->acc_t0_s, out->acc_dt_s, ms->t0_s,
+                  ms->cand_end_comfort_s);
+    ms_cab_store(&c, ms);
 }
 
 static int outside(const double *lo, const double *hi, double u0, double u1, double u2, double tol) {
