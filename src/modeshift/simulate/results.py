@@ -322,6 +322,22 @@ class BatchResult:
         """
         return trajectory_frame(self._columns(j))
 
+    def trajectory_columns(self, j: int = 0) -> dict[str, np.ndarray]:
+        """The columns of :meth:`trajectory` as numpy arrays (no DataFrame, so no pandas import).
+
+        Parameters
+        ----------
+        j : int
+            Index of the scenario in the batch.
+
+        Returns
+        -------
+        dict of str to ndarray
+            The :data:`TRAJECTORY_COLUMNS`, in their order, one row per sample: the values
+            :meth:`trajectory` holds (it is made of these arrays).
+        """
+        return self._columns(j)
+
     def _columns(self, j: int) -> dict[str, np.ndarray]:
         """The trajectory of scenario ``j`` as arrays, in the order of :data:`TRAJECTORY_COLUMNS`."""
         n = self.t_s.shape[0]

@@ -17,7 +17,75 @@ from __future__ import annotations
 from collections.abc import Awaitable, Callable
 from typing import Any
 
-__all__ = ["answer_at_once", "early_page_handler"]
+__all__ = ["answer_at_once", "early_page_handler", "new_session_page", "make_session"]
+
+
+def new_session_page(app: Any, app_context: Any, request: Any, title: str) -> tuple[str, str, str]:
+    """The page Panel's handler writes for ``request``, naming a new session that is not made yet.
+
+    Parameters
+    ----------
+    app : bokeh.server.tornado.BokehTornado
+        The server's application.
+    app_context : bokeh.server.contexts.ApplicationContext
+        The application at ``/``.
+    request : tornado.httputil.HTTPServerRequest
+        The page's request (its headers and cookies go into the session's token, as Panel's handler puts them).
+    title : str
+        The page's title.
+
+    Returns
+    -------
+    tuple of str
+        ``(page, session_id, token)``.
+    """
+    from bokeh.embed.util import RenderItem
+    from bokeh.util.token import generate_jwt_token, generate_session_id
+    from panel.config import config
+    from panel.io.resources import BASE_TEMPLATE, LOCAL_DIST, Resources, bundle_resources
+    from panel.io.server import _request_token_payload, html_page_for_render_items, register_issued_token
+
+    payload = _request_token_payload(app, request)  # what Panel's handler puts in the token
+    payload.update(app_context.application.process_request(request))
+    session_id = generate_session_id(secret_key=app.secret_key, signed=app.sign_sessions)
+    token = generate_jwt_token(session_id, secret_key=app.secret_key, signed=app.sign_sessions,
+                               expiration=app.session_token_expiration, extra_payload=payload)
+    if not app.sign_sessions:
+        register_issued_token(token, app.session_token_expiration)
+    resources = Resources.from_bokeh(app.resources())
+    item = RenderItem(token=token, roots=[], use_for_title=False)
+    variables = {"theme_name": config.theme, "dist_url": LOCAL_DIST}
+    page = html_page_for_render_items(bundle_resources([], resources), {}, [item], title,
+                                      template=BASE_TEMPLATE, template_variables=variables)
+    return page, session_id, token
+
+
+async def make_session(app_context: Any, session_id: str, request: Any, token: str,
+                       before_session: Callable[[], Awaitable[None]] | None = None) -> None:
+    """Make the session a page names (after the page is sent), unless its websocket made it first.
+
+    Parameters
+    ----------
+    app_context : bokeh.server.contexts.ApplicationContext
+        The application at ``/``.
+    session_id, token : str
+        The session the page names, and its token.
+    request : tornado.httputil.HTTPServerRequest
+        The page's request.
+    before_session : coroutine function, optional
+        Awaited first (the studio: until the page made ahead in a thread is ready, so that the
+        event loop keeps serving the scripts meanwhile).
+    """
+    from panel.io.resources import LOCAL_DIST, patch_model_css
+    from panel.io.state import set_curdoc
+
+    if before_session is not None:
+        await before_session()
+    session = await app_context.create_session_if_needed(session_id, request, token)
+    doc = session.document
+    with set_curdoc(doc):
+        for root in doc.roots:  # the style sheets' addresses, as Panel's handler sets them
+            patch_model_css(root, dist_url=LOCAL_DIST)
 
 
 def early_page_handler(title: str, before_session: Callable[[], Awaitable[None]] | None = None) -> type:
@@ -36,12 +104,8 @@ def early_page_handler(title: str, before_session: Callable[[], Awaitable[None]]
     type
         A tornado request handler class for the application's page.
     """
-    from bokeh.embed.util import RenderItem
-    from bokeh.util.token import generate_jwt_token, generate_session_id
     from panel.config import config
-    from panel.io.resources import BASE_TEMPLATE, LOCAL_DIST, Resources, bundle_resources, patch_model_css
-    from panel.io.server import DocHandler, html_page_for_render_items, register_issued_token
-    from panel.io.state import set_curdoc
+    from panel.io.server import DocHandler
 
     class EarlyPageHandler(DocHandler):
         """Panel's page handler, answering with the page first and making the session after it."""
@@ -51,29 +115,13 @@ def early_page_handler(title: str, before_session: Callable[[], Awaitable[None]]
                 await super().get(*args, **kwargs)
                 return
             self.set_header("Cache-Control", "no-store")  # the page names a short-lived session
-            app = self.application
-            payload = self._generate_token_payload()
-            session_id = generate_session_id(secret_key=app.secret_key, signed=app.sign_sessions)
-            token = generate_jwt_token(session_id, secret_key=app.secret_key, signed=app.sign_sessions,
-                                       expiration=app.session_token_expiration, extra_payload=payload)
-            if not app.sign_sessions:
-                register_issued_token(token, app.session_token_expiration)
-            resources = Resources.from_bokeh(app.resources())
-            item = RenderItem(token=token, roots=[], use_for_title=False)
-            variables = {"theme_name": config.theme, "dist_url": LOCAL_DIST}
-            page = html_page_for_render_items(bundle_resources([], resources), {}, [item], title,
-                                              template=BASE_TEMPLATE, template_variables=variables)
+            page, session_id, token = new_session_page(self.application, self.application_context, self.request,
+                                                       title)
             self.set_header("Content-Type", "text/html")
             self.write(page)
             await self.finish()
             # now the session, while the browser loads the scripts; the websocket waits for it if it comes first
-            if before_session is not None:
-                await before_session()
-            session = await self.application_context.create_session_if_needed(session_id, self.request, token)
-            doc = session.document
-            with set_curdoc(doc):
-                for root in doc.roots:  # the style sheets' addresses, as Panel's handler sets them
-                    patch_model_css(root, dist_url=LOCAL_DIST)
+            await make_session(self.application_context, session_id, self.request, token, before_session)
 
     return EarlyPageHandler
 

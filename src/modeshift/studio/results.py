@@ -102,23 +102,24 @@ def run_strategy(scenario: Any, controller: str) -> StrategyRun:
     from ..simulate import simulate
 
     res = simulate(scenario, controller, raise_on_failure=False)
-    tr = res.trajectory
     br = res.batch
-    w_fric = np.nancumsum(br.W_fric_J[: len(tr), 0])  # the friction work per sample, summed
+    tr = br.trajectory_columns(0)  # the trajectory's arrays: no DataFrame (pandas' import is a second)
+    w_fric = np.nancumsum(br.W_fric_J[: len(tr["t_s"]), 0])  # the friction work per sample, summed
+    f = np.asarray
     cols = {
-        "t_s": tr["t_s"].to_numpy(float),
-        "omega_m": tr["omega_m_rad_s"].to_numpy(float),
-        "omega_e": tr["omega_e_rad_s"].to_numpy(float),
-        "omega_ref": tr["omega_ref_rad_s"].to_numpy(float),
-        "T_m": tr["T_m_Nm"].to_numpy(float),
-        "T_c": tr["T_c_Nm"].to_numpy(float),
-        "T_e": tr["T_e_Nm"].to_numpy(float),
-        "T_dem": tr["T_dem_Nm"].to_numpy(float),
-        "a": tr["a_m_s2"].to_numpy(float),
-        "jerk": tr["jerk_m_s3"].to_numpy(float),
-        "slip": (tr["omega_e_rad_s"] - tr["omega_m_rad_s"]).to_numpy(float),
-        "W_sl": np.asarray(w_fric, dtype=float),
-        "mode": tr["mode"].to_numpy(float),
+        "t_s": f(tr["t_s"], float),
+        "omega_m": f(tr["omega_m_rad_s"], float),
+        "omega_e": f(tr["omega_e_rad_s"], float),
+        "omega_ref": f(tr["omega_ref_rad_s"], float),
+        "T_m": f(tr["T_m_Nm"], float),
+        "T_c": f(tr["T_c_Nm"], float),
+        "T_e": f(tr["T_e_Nm"], float),
+        "T_dem": f(tr["T_dem_Nm"], float),
+        "a": f(tr["a_m_s2"], float),
+        "jerk": f(tr["jerk_m_s3"], float),
+        "slip": f(tr["omega_e_rad_s"] - tr["omega_m_rad_s"], float),
+        "W_sl": f(w_fric, float),
+        "mode": f(tr["mode"], float),
     }
     return StrategyRun(controller, cols, metric_doc(res))
 

@@ -145,6 +145,10 @@ def serve(setup: Any, host: str = LOCALHOST, port: int | None = None, open_brows
           echo: Callable[[str], None] = print, on_ready: Callable[[str], None] | None = None) -> None:
     """Serve the studio until Ctrl-C or SIGTERM.
 
+    The address is bound and printed first, before Panel is imported (:class:`.listen.EarlyServer`:
+    the browser loads the page's scripts meanwhile); Panel is imported in a thread, and the
+    studio's Panel/Bokeh server is then made on the event loop and takes over the address.
+
     Parameters
     ----------
     setup : Setup
@@ -160,16 +164,79 @@ def serve(setup: Any, host: str = LOCALHOST, port: int | None = None, open_brows
     on_ready : callable, optional
         Called with the URL once the server listens.
     """
+    import threading
+
+    from .listen import EarlyServer
+
     t0 = time.perf_counter()
+    early = EarlyServer(host, port, TITLE)
+    port = early.port
+    shown = f"[{host}]" if ":" in host else host
+    origin = [f"{shown}:{port}"] + ([f"localhost:{port}"] if host == LOCALHOST else [])
+    url = f"http://{shown}:{port}/"
+    loop = early.io_loop
+    made: dict[str, Any] = {}  # the server, once made; an error met while making it
+    stopping = {"done": False}
+
+    def make_server() -> None:  # on the event loop, once Panel is imported
+        try:
+            made["server"] = _studio_server(setup, early, port, host, origin)
+        except BaseException as exc:  # pragma: no cover - Panel or Bokeh failing to start
+            made["error"] = exc
+            _shutdown()
+
+    def imports() -> None:  # in a thread: the event loop answers the page and sends its scripts meanwhile
+        try:
+            import panel  # noqa: F401
+
+            from . import firstload, page  # noqa: F401
+        except BaseException as exc:  # pragma: no cover - a broken installation
+            made["error"] = exc
+            loop.add_callback(_shutdown)
+            return
+        loop.add_callback(make_server)
+
+    def stop(*_: Any) -> None:
+        if stopping["done"]:
+            return
+        stopping["done"] = True
+        loop.asyncio_loop.call_soon_threadsafe(_shutdown)  # safe from a signal handler (the loop's self-pipe)
+
+    def _shutdown() -> None:
+        stopping["done"] = True
+        if "server" in made:
+            made.pop("server").stop()
+        early.stop()
+        loop.stop()
+
+    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        echo(f"modeshift studio: {url} (listening after {time.perf_counter() - t0:.1f} s; Ctrl-C stops it)")
+        sys.stdout.flush()
+        if on_ready is not None:
+            on_ready(url)
+        threading.Thread(target=imports, name="studio-imports", daemon=True).start()
+        if open_browser:
+            loop.add_callback(_open, url)
+        loop.start()
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        if not stopping["done"]:
+            _shutdown()
+    if "error" in made:
+        raise made["error"]
+    echo("modeshift studio: stopped")
+
+
+def _studio_server(setup: Any, early: Any, port: int, host: str, origin: list[str]) -> Any:
+    """The studio's Panel/Bokeh server, served through ``early``'s socket (made on the event loop)."""
     import panel as pn
 
     from .firstload import answer_at_once
     from .page import make_page
 
-    port = free_port(host) if port is None else port
-    shown = f"[{host}]" if ":" in host else host
-    origin = [f"{shown}:{port}"] + ([f"localhost:{port}"] if host == LOCALHOST else [])
-    pool = PagePool(lambda: make_page(setup, complete=False))
+    pool = PagePool(lambda: make_page(setup, complete=False))  # the first page, made in a thread from now
 
     def session() -> Any:
         from .browser import speed_up_redraws
@@ -182,39 +249,13 @@ def serve(setup: Any, host: str = LOCALHOST, port: int | None = None, open_brows
         pn.state.onload(lambda: doc.add_next_tick_callback(page.complete))
         return page.view
 
-    server = pn.serve({"/": session}, port=port, address=host, websocket_origin=origin,
-                      show=False, start=False, title=TITLE, verbose=False)
-    answer_at_once(server, TITLE, pool.ready)  # the page's scripts load while its session is made
-    url = f"http://{shown}:{port}/"
-    loop = server.io_loop
-    stopping = {"done": False}
-
-    def stop(*_: Any) -> None:
-        if stopping["done"]:
-            return
-        stopping["done"] = True
-        loop.asyncio_loop.call_soon_threadsafe(_shutdown)  # safe from a signal handler (the loop's self-pipe)
-
-    def _shutdown() -> None:
-        server.stop()
-        loop.stop()
-
-    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        server.start()  # listening: the first page is being made (the pool), the browser may come now
-        echo(f"modeshift studio: {url} (ready in {time.perf_counter() - t0:.1f} s; Ctrl-C stops it)")
-        sys.stdout.flush()
-        if on_ready is not None:
-            on_ready(url)
-        if open_browser:
-            loop.add_callback(_open, url)
-        loop.start()
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-        if not stopping["done"]:
-            server.stop()
-    echo("modeshift studio: stopped")
+    with early.bokeh_sockets():
+        server = pn.serve({"/": session}, port=port, address=host, websocket_origin=origin,
+                          show=False, start=False, title=TITLE, verbose=False)
+    answer_at_once(server, TITLE, pool.ready)  # a page asked for from now on: answered before its session
+    early.hand_over(server, pool.ready)  # a page being answered: its rest, then its session
+    server.start()
+    return server
 
 
 def _open(url: str) -> None:

@@ -1,0 +1,204 @@
+"""The studio's address before Panel is imported: the page's scripts load in the browser while it is.
+
+Importing Panel and Bokeh takes a second or more, on one core; the browser, on the other,
+has nothing to do until it has the page.  :class:`EarlyServer` binds the studio's address
+and serves from the start, with tornado alone:
+
+* the page's request is answered at once with the head of the page: Bokeh's and Panel's
+  scripts (:data:`EARLY_SCRIPTS`), which the browser loads and runs meanwhile; once the
+  studio's server is made, the rest of the page follows, in the same answer: the page Panel
+  writes (:func:`.firstload.new_session_page`, naming a new session) without the scripts
+  already sent, and the session is made after it (:func:`.firstload.make_session`);
+* the scripts' files are served from Bokeh's and Panel's folders, which the server serves them from;
+* once the server is made (:meth:`EarlyServer.hand_over`), every new request goes to its
+  application: the studio listens on one address, first with this server's application, then
+  with Bokeh's.
+
+Nothing else is answered before the hand-over (a request for another address waits for it).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+from collections.abc import Awaitable, Callable
+from pathlib import Path
+from typing import Any
+
+__all__ = ["EARLY_SCRIPTS", "EarlyServer", "early_head", "rest_of_page", "script_files"]
+
+EARLY_SCRIPTS = ("static/js/bokeh.min.js", "static/js/bokeh-gl.min.js", "static/js/bokeh-widgets.min.js",
+                 "static/js/bokeh-tables.min.js", "static/extensions/panel/panel.min.js")
+"""The scripts sent with the head of the page, in the order Panel's page loads them (a test checks it)."""
+
+_BOKEH_JS, _PANEL_DIST = "static/js/", "static/extensions/panel/"
+
+
+def _package_dir(name: str) -> Path | None:
+    spec = importlib.util.find_spec(name)  # the package's folder, without importing it
+    return Path(next(iter(spec.submodule_search_locations))) if spec and spec.submodule_search_locations else None
+
+
+def script_files() -> dict[str, Path]:
+    """The folders the early scripts are served from: address prefix to folder (Bokeh's static ``js``, Panel's dist).
+
+    Returns
+    -------
+    dict of str to Path
+        Only the folders found.
+    """
+    out = {}
+    bokeh, panel = _package_dir("bokeh"), _package_dir("panel")
+    if bokeh is not None:
+        out[_BOKEH_JS] = bokeh / "server" / "static" / "js"
+    if panel is not None:
+        out[_PANEL_DIST] = panel / "dist"
+    return out
+
+
+def _sent_scripts(folders: dict[str, Path]) -> list[str]:
+    return [s for s in EARLY_SCRIPTS for prefix, folder in folders.items()
+            if s.startswith(prefix) and (folder / s[len(prefix):]).is_file()]
+
+
+def early_head(scripts: list[str]) -> str:
+    """The start of the page sent at once: up to its head's scripts (the head is left open).
+
+    Parameters
+    ----------
+    scripts : list of str
+        The scripts' addresses, relative to the page.
+    """
+    tags = "".join(f'<script type="text/javascript" src="{s}"></script>\n' for s in scripts)
+    return f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n{tags}'
+
+
+_SCRIPT_TAG = re.compile(r'<script type="text/javascript" src="([^"?]*)(\?[^"]*)?"></script>\n?')
+
+
+def rest_of_page(page: str, sent: list[str]) -> str:
+    """What follows :func:`early_head` of Panel's ``page``: the page from inside its head, without the scripts sent.
+
+    Parameters
+    ----------
+    page : str
+        The page Panel writes.
+    sent : list of str
+        The scripts already sent.
+    """
+    start = page.find("<head>")
+    rest = page[start + len("<head>"):] if start >= 0 else page
+    return _SCRIPT_TAG.sub(lambda m: "" if m.group(1) in sent else m.group(0), rest)
+
+
+class EarlyServer:
+    """The studio's listening socket and its first application (tornado only; see the module).
+
+    Parameters
+    ----------
+    host : str
+        Address to bind.
+    port : int, optional
+        Port; a free one (the system's pick) if None.
+    title : str
+        The page's title.
+    """
+
+    def __init__(self, host: str, port: int | None, title: str):
+        import asyncio
+
+        import tornado.web
+        from tornado.httpserver import HTTPServer
+        from tornado.httputil import HTTPServerConnectionDelegate
+        from tornado.ioloop import IOLoop
+        from tornado.netutil import bind_sockets
+
+        self.title = title
+        self.io_loop = IOLoop.current()
+        self._server: Any = None  # the studio's Bokeh server, once made
+        self._before_session: Callable[[], Awaitable[None]] | None = None
+        self._ready = asyncio.Event()
+        folders = script_files()
+        self.scripts = _sent_scripts(folders)
+        early = self
+
+        class PageHandler(tornado.web.RequestHandler):
+            async def get(self) -> None:
+                await early._page(self)
+
+        class WaitHandler(tornado.web.RequestHandler):
+            async def get(self, *args: Any) -> None:  # pragma: no cover - nothing asks before the page
+                await early._ready.wait()
+                self.redirect(self.request.uri)  # asked again, now of the studio's server
+
+        routes: list[Any] = [(r"/", PageHandler)]
+        routes += [(f"/{re.escape(prefix)}(.*)", tornado.web.StaticFileHandler, {"path": str(folder)})
+                   for prefix, folder in folders.items()]
+        routes.append((r"/(.*)", WaitHandler))
+        self._app: Any = tornado.web.Application(routes)
+
+        class Switch(HTTPServerConnectionDelegate):
+            """Each request to the application of the moment: this one's, then the Bokeh server's."""
+
+            def start_request(self, server_conn: Any, request_conn: Any) -> Any:
+                return early._app.start_request(server_conn, request_conn)
+
+        self._sockets = bind_sockets(port or 0, host)
+        self.port = int(self._sockets[0].getsockname()[1])
+        self._http = HTTPServer(Switch())
+        self._http.add_sockets(self._sockets)
+
+    def bokeh_sockets(self) -> Any:
+        """A context in which a new Bokeh server binds nothing: it is served through this one's socket.
+
+        Returns
+        -------
+        contextmanager
+        """
+        import contextlib
+
+        import bokeh.server.server as bokeh_server
+
+        @contextlib.contextmanager
+        def no_bind() -> Any:
+            bind = bokeh_server.bind_sockets
+            bokeh_server.bind_sockets = lambda address, port: ([], self.port)
+            try:
+                yield
+            finally:
+                bokeh_server.bind_sockets = bind
+
+        return no_bind()
+
+    def hand_over(self, server: Any, before_session: Callable[[], Awaitable[None]] | None = None) -> None:
+        """Every new request to ``server``'s application; the pages being answered are finished.
+
+        Parameters
+        ----------
+        server : bokeh.server.server.Server
+            The studio's server (made in :meth:`bokeh_sockets`).
+        before_session : coroutine function, optional
+            Awaited before the session a page names is made (:func:`.firstload.make_session`).
+        """
+        self._server, self._before_session = server, before_session
+        self._app = server._tornado
+        self._ready.set()
+
+    async def _page(self, handler: Any) -> None:
+        from .firstload import make_session, new_session_page  # imports Panel: only once it is imported
+
+        handler.set_header("Cache-Control", "no-store")  # the page names a short-lived session
+        handler.set_header("Content-Type", "text/html; charset=UTF-8")
+        handler.write(early_head(self.scripts))
+        await handler.flush()  # the browser loads the scripts now
+        await self._ready.wait()
+        app = self._server._tornado
+        context = app.applications["/"]
+        page, session_id, token = new_session_page(app, context, handler.request, self.title)
+        handler.write(rest_of_page(page, self.scripts))
+        await handler.finish()
+        await make_session(context, session_id, handler.request, token, self._before_session)
+
+    def stop(self) -> None:
+        """Stop listening."""
+        self._http.stop()
