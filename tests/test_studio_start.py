@@ -160,3 +160,70 @@ def test_studio_runs_without_the_other_commands_with_the_same_help_and_errors():
         bad = done.result()
         assert bad.returncode == 2 and bad.stdout == "", (args, bad.stderr)
         assert bad.stderr.startswith(f"error: {field}") and len(bad.stderr.strip().splitlines()) == 1
+
+
+# ---------------------------------------------------------------------------------------------- the address first
+
+def test_the_address_serves_the_head_and_its_scripts_before_panel_then_hands_over():
+    import panel as pn
+    from bokeh.util.token import get_session_id
+    from tornado.httpclient import AsyncHTTPClient
+
+    from modeshift.studio.firstload import answer_at_once
+    from modeshift.studio.listen import EarlyServer, script_files
+    from modeshift.studio.server import LOCALHOST, free_port
+
+    made: list[int] = []
+
+    def app() -> object:
+        made.append(1)
+        return pn.Row(pn.pane.HTML("<p id='ms-x'>the page</p>"))
+
+    async def main() -> None:
+        early = EarlyServer(LOCALHOST, None, "t-studio")
+        port, port_panel = early.port, free_port()
+        client = AsyncHTTPClient()
+        chunks: list[bytes] = []
+        page_f = asyncio.ensure_future(client.fetch(f"http://{LOCALHOST}:{port}/", request_timeout=120,
+                                                    streaming_callback=chunks.append))
+        for _ in range(4000):  # the head comes while nothing of Panel's server exists
+            if chunks:
+                break
+            await asyncio.sleep(0.005)
+        head = b"".join(chunks).decode()
+        assert head.startswith("<!DOCTYPE html>") and "static/js/bokeh.min.js" in head and "</head>" not in head
+        assert not page_f.done()
+        js = await client.fetch(f"http://{LOCALHOST}:{port}/static/js/bokeh.min.js", request_timeout=120)
+        assert js.body == (script_files()["static/js/"] / "bokeh.min.js").read_bytes()
+        with early.bokeh_sockets():
+            ours = pn.serve({"/": app}, port=port, address=LOCALHOST, show=False, start=False, verbose=False,
+                            title="t-studio", websocket_origin=[f"{LOCALHOST}:{port}"])
+        theirs = pn.serve({"/": app}, port=port_panel, address=LOCALHOST, show=False, start=False, verbose=False,
+                          title="t-studio", websocket_origin=[f"{LOCALHOST}:{port_panel}"])
+        try:
+            assert ours._http._sockets == {}  # served through the early socket alone
+            assert answer_at_once(ours, "t-studio")
+            early.hand_over(ours)
+            ours.start()
+            theirs.start()
+            page = "".join(c.decode() for c in chunks) if (await page_f) else ""
+            panel_page = (await client.fetch(f"http://{LOCALHOST}:{port_panel}/", request_timeout=120)).body.decode()
+            strip = [re.sub(r"\?v=[^\"]*", "", a) for a in _assets(panel_page)]
+            scripts = [a for a in _assets(page) if a.endswith(".js")]
+            assert scripts == [a for a in strip if a.endswith(".js")] and len(scripts) >= 5  # in Panel's order
+            assert sorted(_assets(page)) == sorted(strip) and "t-studio" in _assets(page)  # the same page
+            assert page.count("<script") == panel_page.count("<script") and page.count("<meta charset") == 1
+            token = re.search(r'"token":"([^"]+)"', page).group(1)
+            for _ in range(2000):
+                if ours.get_sessions("/"):
+                    break
+                await asyncio.sleep(0.005)
+            assert [s.id for s in ours.get_sessions("/")] == [get_session_id(token)]  # the session the page names
+            again = (await client.fetch(f"http://{LOCALHOST}:{port}/", request_timeout=120)).body.decode()
+            assert _assets(again) == _assets(panel_page)  # from now on Panel's page, as the server writes it
+        finally:
+            early.stop()
+            ours.stop()
+            theirs.stop()
+
+    asyncio.run(main())

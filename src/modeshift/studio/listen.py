@@ -25,11 +25,17 @@ from collections.abc import Awaitable, Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["EARLY_SCRIPTS", "EarlyServer", "early_head", "rest_of_page", "script_files"]
+__all__ = ["EARLY_SCRIPTS", "SHIM_OPTIONS", "EarlyServer", "early_head", "early_scripts", "rest_of_page",
+           "script_files"]
 
-EARLY_SCRIPTS = ("static/js/bokeh.min.js", "static/js/bokeh-gl.min.js", "static/js/bokeh-widgets.min.js",
+EARLY_SCRIPTS = ("static/extensions/panel/bundled/reactiveesm/es-module-shims@*/dist/es-module-shims.min.js",
+                 "static/js/bokeh.min.js", "static/js/bokeh-gl.min.js", "static/js/bokeh-widgets.min.js",
                  "static/js/bokeh-tables.min.js", "static/extensions/panel/panel.min.js")
-"""The scripts sent with the head of the page, in the order Panel's page loads them (a test checks it)."""
+"""The scripts sent with the head of the page, in the order of Panel's page (a test checks it); ``*`` stands
+for the version in the folder's name (the one folder found)."""
+
+SHIM_OPTIONS = '<script type="esms-options">{"shimMode": true}</script>'
+"""The options of the module shim (the first script), written before it as Panel's page does."""
 
 _BOKEH_JS, _PANEL_DIST = "static/js/", "static/extensions/panel/"
 
@@ -56,9 +62,22 @@ def script_files() -> dict[str, Path]:
     return out
 
 
-def _sent_scripts(folders: dict[str, Path]) -> list[str]:
-    return [s for s in EARLY_SCRIPTS for prefix, folder in folders.items()
-            if s.startswith(prefix) and (folder / s[len(prefix):]).is_file()]
+def early_scripts(folders: dict[str, Path]) -> list[str]:
+    """The addresses of :data:`EARLY_SCRIPTS` whose files are found (each ``*`` matched by one folder only).
+
+    Parameters
+    ----------
+    folders : dict of str to Path
+        From :func:`script_files`.
+    """
+    out = []
+    for script in EARLY_SCRIPTS:
+        for prefix, folder in folders.items():
+            if script.startswith(prefix):
+                found = sorted(folder.glob(script[len(prefix):]))
+                if len(found) == 1 and found[0].is_file():
+                    out.append(prefix + found[0].relative_to(folder).as_posix())
+    return out
 
 
 def early_head(scripts: list[str]) -> str:
@@ -70,24 +89,28 @@ def early_head(scripts: list[str]) -> str:
         The scripts' addresses, relative to the page.
     """
     tags = "".join(f'<script type="text/javascript" src="{s}"></script>\n' for s in scripts)
-    return f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n{tags}'
+    options = SHIM_OPTIONS + "\n" if scripts and "es-module-shims" in scripts[0] else ""
+    return f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n{options}{tags}'
 
 
 _SCRIPT_TAG = re.compile(r'<script type="text/javascript" src="([^"?]*)(\?[^"]*)?"></script>\n?')
 
 
 def rest_of_page(page: str, sent: list[str]) -> str:
-    """What follows :func:`early_head` of Panel's ``page``: the page from inside its head, without the scripts sent.
+    """What follows :func:`early_head` of Panel's ``page``: the page from inside its head, without what was sent.
 
     Parameters
     ----------
     page : str
         The page Panel writes.
     sent : list of str
-        The scripts already sent.
+        The scripts already sent (and the shim's options, with the shim).
     """
     start = page.find("<head>")
     rest = page[start + len("<head>"):] if start >= 0 else page
+    rest = rest.replace('<meta charset="utf-8">', "", 1)  # in the head sent
+    if sent and "es-module-shims" in sent[0]:
+        rest = rest.replace(SHIM_OPTIONS, "", 1)
     return _SCRIPT_TAG.sub(lambda m: "" if m.group(1) in sent else m.group(0), rest)
 
 
@@ -119,7 +142,7 @@ class EarlyServer:
         self._before_session: Callable[[], Awaitable[None]] | None = None
         self._ready = asyncio.Event()
         folders = script_files()
-        self.scripts = _sent_scripts(folders)
+        self.scripts = early_scripts(folders)
         early = self
 
         class PageHandler(tornado.web.RequestHandler):

@@ -192,17 +192,26 @@ class StudioPage:
             pn.Column(pn.Row(self.mc_button, self.mc_text, sizing_mode="stretch_width"), self.mc_progress,
                       self.hist_column, sizing_mode="stretch_width")]
 
-    def complete(self) -> None:
+    def complete(self, doc: Any = None) -> None:
         """Add the boxes' tooltips and the parts under the plots (once): called once the first screen is drawn.
 
         The first document the browser builds is then the controls, the plots and the metrics
         only; the rest comes as one change after the first paint.  The controls of a group
         first shown later are made with their tooltips.
+
+        Parameters
+        ----------
+        doc : bokeh.document.Document, optional
+            The session's document: its set of models is computed once, at the end, instead of
+            after each tooltip and part added (each time over the whole page).
         """
+        import contextlib
+
         if self._completed:
             return
         self._completed = True
-        with _held():  # one message
+        once = doc.models.freeze() if doc is not None else contextlib.nullcontext()
+        with _held(), once:  # one message; the document's models found once
             for s in self.specs:  # the boxes' tooltips (the "?"): Bokeh models of their own
                 if s.key in self.texts:
                     self.texts[s.key].description = s.tooltip

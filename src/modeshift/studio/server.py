@@ -246,7 +246,7 @@ def _studio_server(setup: Any, early: Any, port: int, host: str, origin: list[st
         doc = pn.state.curdoc
         # the tooltips and the parts under the plots once the first screen is drawn; on the next tick, where
         # the session counts as loaded and the changes go out as one message (not one per change)
-        pn.state.onload(lambda: doc.add_next_tick_callback(page.complete))
+        pn.state.onload(lambda: doc.add_next_tick_callback(lambda: page.complete(doc)))
         return page.view
 
     with early.bokeh_sockets():
