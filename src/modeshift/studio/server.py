@@ -9,7 +9,6 @@ from __future__ import annotations
 import signal
 import socket
 import sys
-import time
 from collections.abc import Callable
 from typing import Any
 
@@ -168,7 +167,6 @@ def serve(setup: Any, host: str = LOCALHOST, port: int | None = None, open_brows
 
     from .listen import EarlyServer
 
-    t0 = time.perf_counter()
     early = EarlyServer(host, port, TITLE)
     port = early.port
     shown = f"[{host}]" if ":" in host else host
@@ -211,7 +209,7 @@ def serve(setup: Any, host: str = LOCALHOST, port: int | None = None, open_brows
 
     old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        echo(f"modeshift studio: {url} (listening after {time.perf_counter() - t0:.1f} s; Ctrl-C stops it)")
+        echo(f"modeshift studio: {url} (Ctrl-C stops it)")
         sys.stdout.flush()
         if on_ready is not None:
             on_ready(url)
