@@ -5,8 +5,11 @@ For each strategy (paper-mpc, constrained-mpc) a studio is started in a subproce
 
 * **first load**: from the start of the process to the page showing its metrics table and its
   plots painted with the first view (BokehJS's document idle: every root drawn once), split into
-  the server's start (until it prints its address), the page's HTML, its scripts, and the browser
-  building and drawing the page;
+  the server's start (until it prints its address), the page's head (its first bytes: the browser's
+  page opened, the page asked for and its answer begun), the rest of the page (the studio sends the
+  head with the scripts at once and the rest once its server is made), the scripts still to run after
+  the page's end, and the browser building and drawing the page (``page built``: from the scripts run,
+  the session's document pulled over the websocket, built and painted);
 * **slider to plot**: the ``controller.r_w2`` slider's model is moved in the page (as a drag
   does), and the time is taken in the page from the move until the plot's data source holds
   the new run and two animation frames have passed (the plot redrawn); ``--n`` moves,
@@ -130,7 +133,8 @@ _DRAWN = "() => Bokeh.documents.length > 0 && Bokeh.documents[0].is_idle"
 _LOAD = """
 () => {
   const nav = performance.getEntriesByType('navigation')[0];
-  return {response_end: nav.responseEnd, dom_content_loaded: nav.domContentLoadedEventEnd,
+  return {response_start: nav.responseStart, response_end: nav.responseEnd,
+          dom_content_loaded: nav.domContentLoadedEventEnd,
           load: nav.loadEventEnd, now: performance.now()};
 }
 """
@@ -212,6 +216,14 @@ def parts_of(move: dict, offset_ms: float = 0.0) -> dict[str, float] | None:
             "to browser": arrive - done, "apply": applied - arrive, "render": move["t_end"] - applied}
 
 
+def _load_parts(t_url: float, t_goto: float, nav: dict) -> dict[str, float]:
+    """The first load's parts before the page is built (s): the address printed, the page's first bytes (its
+    head: the page asked for, and answered), the rest of the page, its scripts run after it."""
+    return {"server start": t_url, "page head": t_goto - t_url + nav["response_start"] / 1e3,
+            "page rest": (nav["response_end"] - nav["response_start"]) / 1e3,
+            "scripts": (nav["dom_content_loaded"] - nav["response_end"]) / 1e3}
+
+
 def first_load(controller: str, browser, src: Path = SRC) -> dict:
     """One first load alone: the studio started, the page loaded and drawn, the studio stopped.
 
@@ -241,8 +253,7 @@ def first_load(controller: str, browser, src: Path = SRC) -> dict:
         first = time.perf_counter() - t_start
         nav = page.evaluate(_LOAD)
         page.close()
-        load = {"server start": t_url, "page HTML": t_goto - t_start - t_url + nav["response_end"] / 1e3,
-                "scripts": (nav["dom_content_loaded"] - nav["response_end"]) / 1e3}
+        load = _load_parts(t_url, t_goto - t_start, nav)
         load["page built"] = first - sum(load.values())
         return {"first_load_s": first, "load": load}
     finally:
@@ -303,8 +314,7 @@ def measure(controller: str, n: int, warm: int, browser, src: Path = SRC) -> dic
         page.close()
         a = np.array(lat)
         counters = {k: (c1.get(k, 0.0) - c0.get(k, 0.0)) / n for k in _COUNTERS}
-        load = {"server start": t_url, "page HTML": t_goto - t_start - t_url + nav["response_end"] / 1e3,
-                "scripts": (nav["dom_content_loaded"] - nav["response_end"]) / 1e3}
+        load = _load_parts(t_url, t_goto - t_start, nav)
         load["page built"] = first - sum(load.values())
         return {"url_s": t_url, "first_load_s": first, "p50_ms": float(np.percentile(a, 50)),
                 "p95_ms": float(np.percentile(a, 95)), "max_ms": float(a.max()), "n": len(a),

@@ -227,3 +227,26 @@ def test_the_address_serves_the_head_and_its_scripts_before_panel_then_hands_ove
             theirs.stop()
 
     asyncio.run(main())
+
+
+def test_the_views_curves_are_the_trajectorys_without_pandas():
+    code = (
+        "import sys\n"
+        "import numpy as np\n"
+        "from modeshift.scenario import load_scenario\n"
+        "from modeshift.studio.page import make_page\n"
+        "from modeshift.studio.session import Setup\n"
+        "page = make_page(Setup('paper-2014', ('paper-mpc', 'baseline')), complete=False)\n"
+        "print('pandas' in sys.modules)\n"
+        "run = page.runs[0]\n"
+        "import modeshift\n"
+        "tr = modeshift.simulate(load_scenario('paper-2014'), 'paper-mpc').trajectory  # the DataFrame\n"
+        "pairs = [('t_s', 't_s'), ('omega_m', 'omega_m_rad_s'), ('T_c', 'T_c_Nm'), ('jerk', 'jerk_m_s3'), "
+        "('mode', 'mode')]\n"
+        "same = all(np.array_equal(run.columns[a], tr[b].to_numpy(float), equal_nan=True) for a, b in pairs)\n"
+        "slip = (tr['omega_e_rad_s'] - tr['omega_m_rad_s']).to_numpy(float)\n"
+        "print(same and np.array_equal(run.columns['slip'], slip, equal_nan=True) and len(slip) > 100)\n"
+    )
+    res = _python(code)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.split() == ["False", "True"]  # no pandas for the page; the same values as the DataFrame's
