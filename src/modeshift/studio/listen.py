@@ -208,18 +208,23 @@ class EarlyServer:
         self._ready.set()
 
     async def _page(self, handler: Any) -> None:
-        from .firstload import make_session, new_session_page  # imports Panel: only once it is imported
+        from tornado.iostream import StreamClosedError
+
+        from .firstload import make_session, new_session_page  # they import Panel: called once it is imported
 
         handler.set_header("Cache-Control", "no-store")  # the page names a short-lived session
         handler.set_header("Content-Type", "text/html; charset=UTF-8")
-        handler.write(early_head(self.scripts))
-        await handler.flush()  # the browser loads the scripts now
-        await self._ready.wait()
-        app = self._server._tornado
-        context = app.applications["/"]
-        page, session_id, token = new_session_page(app, context, handler.request, self.title)
-        handler.write(rest_of_page(page, self.scripts))
-        await handler.finish()
+        try:
+            handler.write(early_head(self.scripts))
+            await handler.flush()  # the browser loads the scripts now
+            await self._ready.wait()
+            app = self._server._tornado
+            context = app.applications["/"]
+            page, session_id, token = new_session_page(app, context, handler.request, self.title)
+            handler.write(rest_of_page(page, self.scripts))
+            await handler.finish()
+        except StreamClosedError:  # the browser left before the page's end: no session for it
+            return
         await make_session(context, session_id, handler.request, token, self._before_session)
 
     def stop(self) -> None:
