@@ -9,7 +9,10 @@ For each strategy (paper-mpc, constrained-mpc) a studio is started in a subproce
   page opened, the page asked for and its answer begun), the rest of the page (the studio sends the
   head with the scripts at once and the rest once its server is made), the scripts still to run after
   the page's end, and the browser building and drawing the page (``page built``: from the scripts run,
-  the session's document pulled over the websocket, built and painted);
+  the session's document pulled over the websocket, built and painted).  The time the page is drawn is
+  taken in the page, at the first frame where it is (``_FIRST_DRAWN``); the time the benchmark sees it
+  is printed too: it comes later, and later still when the page is by then busy with the parts sent
+  under the plots once the first screen is drawn;
 * **slider to plot**: the ``controller.r_w2`` slider's model is moved in the page (as a drag
   does), and the time is taken in the page from the move until the plot's data source holds
   the new run and two animation frames have passed (the plot redrawn); ``--n`` moves,
@@ -130,6 +133,22 @@ _DRAG = DRAG_JS
 _DRAWN = "() => Bokeh.documents.length > 0 && Bokeh.documents[0].is_idle"
 """The page drawn: every root's view has painted once (BokehJS's document idle), the plots with the first view."""
 
+_FIRST_DRAWN = """
+(() => {
+  const poll = () => {
+    const B = window.Bokeh;
+    const d = B && B.documents && B.documents.length > 0 ? B.documents[0] : null;
+    if (d && d.roots().length > 0 && d.is_idle) { window.__ms_drawn = performance.timeOrigin + performance.now(); }
+    else { requestAnimationFrame(poll); }
+  };
+  requestAnimationFrame(poll);
+})();
+"""
+"""Installed before the page's scripts: the page's wall clock (ms) at the first frame where the document is drawn
+(:data:`_DRAWN`), taken in the page itself.  The benchmark sees the page drawn later, after its own round trips,
+and later still when the page's main thread is by then busy with the next message (the parts under the plots,
+sent once the first screen is drawn): the first load is this time, not the benchmark's."""
+
 _LOAD = """
 () => {
   const nav = performance.getEntriesByType('navigation')[0];
@@ -224,6 +243,18 @@ def _load_parts(t_url: float, t_goto: float, nav: dict) -> dict[str, float]:
             "scripts": (nav["dom_content_loaded"] - nav["response_end"]) / 1e3}
 
 
+def _drawn(page, t_start: float) -> tuple[float, float]:
+    """Wait for the page drawn with its metrics; the time it was drawn (the page's own, :data:`_FIRST_DRAWN`) and
+    the time the benchmark saw it, both in s from ``t_start`` (``time.perf_counter()`` at the studio's start)."""
+    page.wait_for_selector("#ms-metrics")
+    page.wait_for_function(_DRAWN, polling="raf")
+    seen = time.perf_counter() - t_start
+    page.wait_for_function("() => window.__ms_drawn !== undefined")
+    offset_ms = clock_offset_ms(page)  # the page's wall clock minus time.time()
+    drawn_wall = (page.evaluate("() => window.__ms_drawn") - offset_ms) / 1e3
+    return drawn_wall - (time.time() - time.perf_counter() + t_start), seen
+
+
 def first_load(controller: str, browser, src: Path = SRC) -> dict:
     """One first load alone: the studio started, the page loaded and drawn, the studio stopped.
 
@@ -239,23 +270,23 @@ def first_load(controller: str, browser, src: Path = SRC) -> dict:
     Returns
     -------
     dict
-        ``first_load_s`` and ``load`` (its parts, s), as :func:`measure` gives them.
+        ``first_load_s`` (the page drawn, by the page's clock), ``seen_s`` (when the benchmark saw it) and
+        ``load`` (the first load's parts, s), as :func:`measure` gives them.
     """
     proc, url, t_start = _start(controller, src)
     try:
         t_url = time.perf_counter() - t_start
         page = browser.new_page(viewport={"width": 1600, "height": 1100})
+        page.add_init_script(_FIRST_DRAWN)
         page.set_default_timeout(60000)
         t_goto = time.perf_counter()
         page.goto(url)
-        page.wait_for_selector("#ms-metrics")
-        page.wait_for_function(_DRAWN, polling="raf")
-        first = time.perf_counter() - t_start
+        first, seen = _drawn(page, t_start)
         nav = page.evaluate(_LOAD)
         page.close()
         load = _load_parts(t_url, t_goto - t_start, nav)
         load["page built"] = first - sum(load.values())
-        return {"first_load_s": first, "load": load}
+        return {"first_load_s": first, "seen_s": seen, "load": load}
     finally:
         proc.terminate()
         try:
@@ -283,12 +314,11 @@ def measure(controller: str, n: int, warm: int, browser, src: Path = SRC) -> dic
         t_url = time.perf_counter() - t_start
         page = browser.new_page(viewport={"width": 1600, "height": 1100})
         page.add_init_script(_WS_PROBE)
+        page.add_init_script(_FIRST_DRAWN)
         page.set_default_timeout(60000)
         t_goto = time.perf_counter()
         page.goto(url)
-        page.wait_for_selector("#ms-metrics")
-        page.wait_for_function(_DRAWN, polling="raf")
-        first = time.perf_counter() - t_start
+        first, _ = _drawn(page, t_start)
         nav = page.evaluate(_LOAD)
         positions = [0.9, 1.1]  # log10 of r_w2: about 7.9 and 12.6
         offset = clock_offset_ms(page)
@@ -351,9 +381,11 @@ def _print_loads(c: str, rounds: list[list[dict]], labels: list[str]) -> None:
     for j, label in enumerate(labels):
         runs = [r[j] for r in rounds]
         firsts = [r["first_load_s"] for r in runs]
+        seen = [r["seen_s"] for r in runs]
         parts = {k: float(np.median([r["load"][k] for r in runs])) for k in runs[0]["load"]}
         print(f"{c:16s}{label} first load: median {np.median(firsts):.2f} s (target 3) over {len(runs)} "
-              f"({', '.join(f'{x:.2f}' for x in firsts)}); its parts (medians, s): "
+              f"({', '.join(f'{x:.2f}' for x in firsts)}; seen by the benchmark {np.median(seen):.2f} s); "
+              "its parts (medians, s): "
               + ", ".join(f"{k} {v:.2f}" for k, v in parts.items()))
 
 

@@ -33,10 +33,22 @@ def _assets(page: str) -> list[str]:
     return re.findall(r'<(?:script[^>]* src|link[^>]* href)="([^"]*)"', page) + re.findall(r"<title>(.*)</title>", page)
 
 
+def _studio_app(app: object, port: int) -> object:
+    """The Bokeh application the studio serves ``app`` with (Panel's, as ``pn.serve`` makes it)."""
+    from modeshift.studio.firstload import panel_application
+    from modeshift.studio.server import LOCALHOST
+
+    return panel_application({"/": app}, "t-studio", [f"{LOCALHOST}:{port}"], f"http://{LOCALHOST}:{port}/")
+
+
 def test_the_page_is_answered_before_its_session_is_made():
     import panel as pn
+    from bokeh.server.server import BaseServer
     from bokeh.util.token import get_session_id
     from tornado.httpclient import AsyncHTTPClient
+    from tornado.httpserver import HTTPServer
+    from tornado.ioloop import IOLoop
+    from tornado.netutil import bind_sockets
 
     from modeshift.studio.firstload import answer_at_once
     from modeshift.studio.server import LOCALHOST, free_port
@@ -47,9 +59,12 @@ def test_the_page_is_answered_before_its_session_is_made():
         made.append(1)
         return pn.Row(pn.pane.HTML("<p id='ms-x'>the page</p>"))  # a layout at the root, as the studio's page
 
-    port, port_panel = free_port(), free_port()
-    ours = pn.serve({"/": app}, port=port, address=LOCALHOST, show=False, start=False, verbose=False,
-                    title="t-studio", websocket_origin=[f"{LOCALHOST}:{port}"])
+    sockets, port_panel = bind_sockets(0, LOCALHOST), free_port()
+    port = sockets[0].getsockname()[1]
+    bokeh_app = _studio_app(app, port)  # Bokeh's parts coordinated explicitly, as the studio does
+    http = HTTPServer(bokeh_app)
+    http.add_sockets(sockets)
+    ours = BaseServer(IOLoop.current(), bokeh_app, http)
     theirs = pn.serve({"/": app}, port=port_panel, address=LOCALHOST, show=False, start=False, verbose=False,
                       title="t-studio", websocket_origin=[f"{LOCALHOST}:{port_panel}"])
     allowed = asyncio.Event()
@@ -57,7 +72,7 @@ def test_the_page_is_answered_before_its_session_is_made():
     async def before_session() -> None:
         await allowed.wait()
 
-    assert answer_at_once(ours, "t-studio", before_session)
+    assert answer_at_once(bokeh_app, "t-studio", before_session)
     ours.start()
     theirs.start()
 
@@ -166,6 +181,7 @@ def test_studio_runs_without_the_other_commands_with_the_same_help_and_errors():
 
 def test_the_address_serves_the_head_and_its_scripts_before_panel_then_hands_over():
     import panel as pn
+    from bokeh.server.server import BaseServer
     from bokeh.util.token import get_session_id
     from tornado.httpclient import AsyncHTTPClient
 
@@ -195,15 +211,14 @@ def test_the_address_serves_the_head_and_its_scripts_before_panel_then_hands_ove
         assert not page_f.done()
         js = await client.fetch(f"http://{LOCALHOST}:{port}/static/js/bokeh.min.js", request_timeout=120)
         assert js.body == (script_files()["static/js/"] / "bokeh.min.js").read_bytes()
-        with early.bokeh_sockets():
-            ours = pn.serve({"/": app}, port=port, address=LOCALHOST, show=False, start=False, verbose=False,
-                            title="t-studio", websocket_origin=[f"{LOCALHOST}:{port}"])
+        bokeh_app = _studio_app(app, port)
+        ours = BaseServer(early.io_loop, bokeh_app, early.http_server)  # served through the early socket
         theirs = pn.serve({"/": app}, port=port_panel, address=LOCALHOST, show=False, start=False, verbose=False,
                           title="t-studio", websocket_origin=[f"{LOCALHOST}:{port_panel}"])
         try:
-            assert ours._http._sockets == {}  # served through the early socket alone
-            assert answer_at_once(ours, "t-studio")
-            early.hand_over(ours)
+            assert ours.port == port  # the one address, bound before Panel was imported
+            assert answer_at_once(bokeh_app, "t-studio")
+            early.hand_over(bokeh_app)
             ours.start()
             theirs.start()
             page = "".join(c.decode() for c in chunks) if (await page_f) else ""

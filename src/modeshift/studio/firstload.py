@@ -17,7 +17,49 @@ from __future__ import annotations
 from collections.abc import Awaitable, Callable
 from typing import Any
 
-__all__ = ["answer_at_once", "early_page_handler", "new_session_page", "make_session"]
+__all__ = ["answer_at_once", "early_page_handler", "new_session_page", "make_session", "panel_application"]
+
+
+def panel_application(views: dict[str, Callable[[], Any]], title: str, websocket_origins: list[str],
+                      absolute_url: str) -> Any:
+    """The Bokeh application serving Panel ``views``, configured as ``pn.serve`` configures its server's.
+
+    It has no socket: it is given to ``bokeh.server.server.BaseServer`` with an HTTP server made
+    over sockets already bound (Bokeh's API for coordinating its server's parts explicitly).  Made
+    from public parts of the installed versions (Bokeh 3.9, Panel 1.9):
+    ``panel.io.application.build_applications`` (Panel's applications, as ``pn.serve`` builds them),
+    ``panel.io.server.get_static_routes`` (Panel's extra routes: its components' resources) and
+    ``bokeh.server.tornado.BokehTornado``, with Panel's page index, icon and cookie settings.
+
+    Parameters
+    ----------
+    views : dict of str to callable
+        URL path to the function making a session's view.
+    title : str
+        The pages' title.
+    websocket_origins : list of str
+        The hosts (``host:port``) allowed to open a session's websocket.
+    absolute_url : str
+        The server's address (``http://host:port/``).
+
+    Returns
+    -------
+    bokeh.server.tornado.BokehTornado
+        Not initialised: ``BaseServer`` does it on its event loop.
+    """
+    from bokeh.core.validation import silence
+    from bokeh.core.validation.warnings import EMPTY_LAYOUT
+    from bokeh.server.tornado import BokehTornado
+    from panel.config import config
+    from panel.io.application import build_applications
+    from panel.io.resources import DIST_DIR
+    from panel.io.server import INDEX_HTML, get_static_routes
+
+    silence(EMPTY_LAYOUT, True)  # as pn.serve does: Panel's layouts may be empty until filled
+    return BokehTornado(build_applications(views, title=title), extra_websocket_origins=websocket_origins,
+                        absolute_url=absolute_url, extra_patterns=get_static_routes({}), index=INDEX_HTML,
+                        ico_path=str(DIST_DIR / "images" / "favicon.ico"), cookie_path=config.cookie_path,
+                        cookie_secret=config.cookie_secret)
 
 
 def new_session_page(app: Any, app_context: Any, request: Any, title: str) -> tuple[str, str, str]:
@@ -126,13 +168,13 @@ def early_page_handler(title: str, before_session: Callable[[], Awaitable[None]]
     return EarlyPageHandler
 
 
-def answer_at_once(server: Any, title: str, before_session: Callable[[], Awaitable[None]] | None = None) -> bool:
-    """Make ``server``'s page handler (the application at ``/``) the one of :func:`early_page_handler`.
+def answer_at_once(app: Any, title: str, before_session: Callable[[], Awaitable[None]] | None = None) -> bool:
+    """Make ``app``'s page handler (the application at ``/``) the one of :func:`early_page_handler`.
 
     Parameters
     ----------
-    server : bokeh.server.server.Server
-        The studio's server, not started yet (``pn.serve(..., start=False)``).
+    app : bokeh.server.tornado.BokehTornado
+        The studio's Bokeh application (:func:`panel_application`), its server not started yet.
     title : str
         The page's title.
     before_session : coroutine function, optional
@@ -147,7 +189,7 @@ def answer_at_once(server: Any, title: str, before_session: Callable[[], Awaitab
 
     handler = early_page_handler(title, before_session)
     changed = False
-    for rule in server._tornado.wildcard_router.rules:
+    for rule in app.wildcard_router.rules:
         if rule.target is DocHandler:
             rule.target = handler
             changed = True

@@ -138,7 +138,7 @@ class EarlyServer:
 
         self.title = title
         self.io_loop = IOLoop.current()
-        self._server: Any = None  # the studio's Bokeh server, once made
+        self._bokeh: Any = None  # the studio's Bokeh application, once made
         self._before_session: Callable[[], Awaitable[None]] | None = None
         self._ready = asyncio.Event()
         folders = script_files()
@@ -171,40 +171,31 @@ class EarlyServer:
         self._http = HTTPServer(Switch())
         self._http.add_sockets(self._sockets)
 
-    def bokeh_sockets(self) -> Any:
-        """A context in which a new Bokeh server binds nothing: it is served through this one's socket.
+    @property
+    def http_server(self) -> Any:
+        """The HTTP server over the studio's socket, for ``bokeh.server.server.BaseServer``.
+
+        Bokeh's ``BaseServer(io_loop, tornado_app, http_server)`` wants an HTTP server that directs
+        requests to ``tornado_app``: this one does from :meth:`hand_over` on (and stops with it).
 
         Returns
         -------
-        contextmanager
+        tornado.httpserver.HTTPServer
         """
-        import contextlib
+        return self._http
 
-        import bokeh.server.server as bokeh_server
-
-        @contextlib.contextmanager
-        def no_bind() -> Any:
-            bind = bokeh_server.bind_sockets
-            bokeh_server.bind_sockets = lambda address, port: ([], self.port)
-            try:
-                yield
-            finally:
-                bokeh_server.bind_sockets = bind
-
-        return no_bind()
-
-    def hand_over(self, server: Any, before_session: Callable[[], Awaitable[None]] | None = None) -> None:
-        """Every new request to ``server``'s application; the pages being answered are finished.
+    def hand_over(self, app: Any, before_session: Callable[[], Awaitable[None]] | None = None) -> None:
+        """Every new request to ``app``; the pages being answered are finished.
 
         Parameters
         ----------
-        server : bokeh.server.server.Server
-            The studio's server (made in :meth:`bokeh_sockets`).
+        app : bokeh.server.tornado.BokehTornado
+            The studio's Bokeh application, served through :attr:`http_server` (``BaseServer``).
         before_session : coroutine function, optional
             Awaited before the session a page names is made (:func:`.firstload.make_session`).
         """
-        self._server, self._before_session = server, before_session
-        self._app = server._tornado
+        self._bokeh, self._before_session = app, before_session
+        self._app = app
         self._ready.set()
 
     async def _page(self, handler: Any) -> None:
@@ -218,7 +209,7 @@ class EarlyServer:
             handler.write(early_head(self.scripts))
             await handler.flush()  # the browser loads the scripts now
             await self._ready.wait()
-            app = self._server._tornado
+            app = self._bokeh
             context = app.applications["/"]
             page, session_id, token = new_session_page(app, context, handler.request, self.title)
             handler.write(rest_of_page(page, self.scripts))

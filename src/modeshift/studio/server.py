@@ -178,7 +178,7 @@ def serve(setup: Any, host: str = LOCALHOST, port: int | None = None, open_brows
 
     def make_server() -> None:  # on the event loop, once Panel is imported
         try:
-            made["server"] = _studio_server(setup, early, port, host, origin)
+            made["server"] = _studio_server(setup, early, url, origin)
         except BaseException as exc:  # pragma: no cover - Panel or Bokeh failing to start
             made["error"] = exc
             _shutdown()
@@ -227,11 +227,17 @@ def serve(setup: Any, host: str = LOCALHOST, port: int | None = None, open_brows
     echo("modeshift studio: stopped")
 
 
-def _studio_server(setup: Any, early: Any, port: int, host: str, origin: list[str]) -> Any:
-    """The studio's Panel/Bokeh server, served through ``early``'s socket (made on the event loop)."""
-    import panel as pn
+def _studio_server(setup: Any, early: Any, url: str, origin: list[str]) -> Any:
+    """The studio's Panel/Bokeh server, served through ``early``'s socket (made on the event loop).
 
-    from .firstload import answer_at_once
+    Bokeh's ``bokeh.server.server.BaseServer(io_loop, tornado_app, http_server)`` (Bokeh 3.9's API for
+    a server whose parts are made by the caller): the Bokeh application Panel's ``pn.serve`` would make
+    (:func:`.firstload.panel_application`) and the HTTP server over the address already bound.
+    """
+    import panel as pn
+    from bokeh.server.server import BaseServer
+
+    from .firstload import answer_at_once, panel_application
     from .page import make_page
 
     pool = PagePool(lambda: make_page(setup, complete=False))  # the first page, made in a thread from now
@@ -247,11 +253,10 @@ def _studio_server(setup: Any, early: Any, port: int, host: str, origin: list[st
         pn.state.onload(lambda: doc.add_next_tick_callback(lambda: page.complete(doc)))
         return page.view
 
-    with early.bokeh_sockets():
-        server = pn.serve({"/": session}, port=port, address=host, websocket_origin=origin,
-                          show=False, start=False, title=TITLE, verbose=False)
-    answer_at_once(server, TITLE, pool.ready)  # a page asked for from now on: answered before its session
-    early.hand_over(server, pool.ready)  # a page being answered: its rest, then its session
+    app = panel_application({"/": session}, TITLE, origin, url)
+    answer_at_once(app, TITLE, pool.ready)  # a page asked for from now on: answered before its session
+    server = BaseServer(early.io_loop, app, early.http_server)
+    early.hand_over(app, pool.ready)  # a page being answered: its rest, then its session
     server.start()
     return server
 
