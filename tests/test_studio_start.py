@@ -33,10 +33,22 @@ def _assets(page: str) -> list[str]:
     return re.findall(r'<(?:script[^>]* src|link[^>]* href)="([^"]*)"', page) + re.findall(r"<title>(.*)</title>", page)
 
 
+def _studio_app(app: object, port: int) -> object:
+    """The Bokeh application the studio serves ``app`` with (Panel's, as ``pn.serve`` makes it)."""
+    from modeshift.studio.firstload import panel_application
+    from modeshift.studio.server import LOCALHOST
+
+    return panel_application({"/": app}, "t-studio", [f"{LOCALHOST}:{port}"], f"http://{LOCALHOST}:{port}/")
+
+
 def test_the_page_is_answered_before_its_session_is_made():
     import panel as pn
+    from bokeh.server.server import BaseServer
     from bokeh.util.token import get_session_id
     from tornado.httpclient import AsyncHTTPClient
+    from tornado.httpserver import HTTPServer
+    from tornado.ioloop import IOLoop
+    from tornado.netutil import bind_sockets
 
     from modeshift.studio.firstload import answer_at_once
     from modeshift.studio.server import LOCALHOST, free_port
@@ -47,9 +59,12 @@ def test_the_page_is_answered_before_its_session_is_made():
         made.append(1)
         return pn.Row(pn.pane.HTML("<p id='ms-x'>the page</p>"))  # a layout at the root, as the studio's page
 
-    port, port_panel = free_port(), free_port()
-    ours = pn.serve({"/": app}, port=port, address=LOCALHOST, show=False, start=False, verbose=False,
-                    title="t-studio", websocket_origin=[f"{LOCALHOST}:{port}"])
+    sockets, port_panel = bind_sockets(0, LOCALHOST), free_port()
+    port = sockets[0].getsockname()[1]
+    bokeh_app = _studio_app(app, port)  # Bokeh's parts coordinated explicitly, as the studio does
+    http = HTTPServer(bokeh_app)
+    http.add_sockets(sockets)
+    ours = BaseServer(IOLoop.current(), bokeh_app, http)
     theirs = pn.serve({"/": app}, port=port_panel, address=LOCALHOST, show=False, start=False, verbose=False,
                       title="t-studio", websocket_origin=[f"{LOCALHOST}:{port_panel}"])
     allowed = asyncio.Event()
@@ -57,7 +72,7 @@ def test_the_page_is_answered_before_its_session_is_made():
     async def before_session() -> None:
         await allowed.wait()
 
-    assert answer_at_once(ours, "t-studio", before_session)
+    assert answer_at_once(bokeh_app, "t-studio", before_session)
     ours.start()
     theirs.start()
 
@@ -160,3 +175,93 @@ def test_studio_runs_without_the_other_commands_with_the_same_help_and_errors():
         bad = done.result()
         assert bad.returncode == 2 and bad.stdout == "", (args, bad.stderr)
         assert bad.stderr.startswith(f"error: {field}") and len(bad.stderr.strip().splitlines()) == 1
+
+
+# ---------------------------------------------------------------------------------------------- the address first
+
+def test_the_address_serves_the_head_and_its_scripts_before_panel_then_hands_over():
+    import panel as pn
+    from bokeh.server.server import BaseServer
+    from bokeh.util.token import get_session_id
+    from tornado.httpclient import AsyncHTTPClient
+
+    from modeshift.studio.firstload import answer_at_once
+    from modeshift.studio.listen import EarlyServer, script_files
+    from modeshift.studio.server import LOCALHOST, free_port
+
+    made: list[int] = []
+
+    def app() -> object:
+        made.append(1)
+        return pn.Row(pn.pane.HTML("<p id='ms-x'>the page</p>"))
+
+    async def main() -> None:
+        early = EarlyServer(LOCALHOST, None, "t-studio")
+        port, port_panel = early.port, free_port()
+        client = AsyncHTTPClient()
+        chunks: list[bytes] = []
+        page_f = asyncio.ensure_future(client.fetch(f"http://{LOCALHOST}:{port}/", request_timeout=120,
+                                                    streaming_callback=chunks.append))
+        for _ in range(4000):  # the head comes while nothing of Panel's server exists
+            if chunks:
+                break
+            await asyncio.sleep(0.005)
+        head = b"".join(chunks).decode()
+        assert head.startswith("<!DOCTYPE html>") and "static/js/bokeh.min.js" in head and "</head>" not in head
+        assert not page_f.done()
+        js = await client.fetch(f"http://{LOCALHOST}:{port}/static/js/bokeh.min.js", request_timeout=120)
+        assert js.body == (script_files()["static/js/"] / "bokeh.min.js").read_bytes()
+        bokeh_app = _studio_app(app, port)
+        ours = BaseServer(early.io_loop, bokeh_app, early.http_server)  # served through the early socket
+        theirs = pn.serve({"/": app}, port=port_panel, address=LOCALHOST, show=False, start=False, verbose=False,
+                          title="t-studio", websocket_origin=[f"{LOCALHOST}:{port_panel}"])
+        try:
+            assert ours.port == port  # the one address, bound before Panel was imported
+            assert answer_at_once(bokeh_app, "t-studio")
+            early.hand_over(bokeh_app)
+            ours.start()
+            theirs.start()
+            page = "".join(c.decode() for c in chunks) if (await page_f) else ""
+            panel_page = (await client.fetch(f"http://{LOCALHOST}:{port_panel}/", request_timeout=120)).body.decode()
+            strip = [re.sub(r"\?v=[^\"]*", "", a) for a in _assets(panel_page)]
+            scripts = [a for a in _assets(page) if a.endswith(".js")]
+            assert scripts == [a for a in strip if a.endswith(".js")] and len(scripts) >= 5  # in Panel's order
+            assert sorted(_assets(page)) == sorted(strip) and "t-studio" in _assets(page)  # the same page
+            assert page.count("<script") == panel_page.count("<script") and page.count("<meta charset") == 1
+            token = re.search(r'"token":"([^"]+)"', page).group(1)
+            for _ in range(2000):
+                if ours.get_sessions("/"):
+                    break
+                await asyncio.sleep(0.005)
+            assert [s.id for s in ours.get_sessions("/")] == [get_session_id(token)]  # the session the page names
+            again = (await client.fetch(f"http://{LOCALHOST}:{port}/", request_timeout=120)).body.decode()
+            assert _assets(again) == _assets(panel_page)  # from now on Panel's page, as the server writes it
+        finally:
+            early.stop()
+            ours.stop()
+            theirs.stop()
+
+    asyncio.run(main())
+
+
+def test_the_views_curves_are_the_trajectorys_without_pandas():
+    code = (
+        "import sys\n"
+        "import numpy as np\n"
+        "from modeshift.scenario import load_scenario\n"
+        "from modeshift.studio.page import make_page\n"
+        "from modeshift.studio.session import Setup\n"
+        "page = make_page(Setup('paper-2014', ('paper-mpc', 'baseline')), complete=False)\n"
+        "print('pandas' in sys.modules)\n"
+        "run = page.runs[0]\n"
+        "import modeshift\n"
+        "tr = modeshift.simulate(load_scenario('paper-2014'), 'paper-mpc').trajectory  # the DataFrame\n"
+        "pairs = [('t_s', 't_s'), ('omega_m', 'omega_m_rad_s'), ('T_c', 'T_c_Nm'), ('jerk', 'jerk_m_s3'), "
+        "('mode', 'mode')]\n"
+        "same = all(np.array_equal(run.columns[a], tr[b].to_numpy(float), equal_nan=True) for a, b in pairs)\n"
+        "slip = (tr['omega_e_rad_s'] - tr['omega_m_rad_s']).to_numpy(float)\n"
+        "print(same and np.array_equal(run.columns['slip'], slip, equal_nan=True) and len(slip) > 100)\n"
+    )
+    res = _python(code)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.split() == ["False", "True"]  # no pandas for the page; the same values as the DataFrame's

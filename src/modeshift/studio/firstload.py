@@ -17,7 +17,117 @@ from __future__ import annotations
 from collections.abc import Awaitable, Callable
 from typing import Any
 
-__all__ = ["answer_at_once", "early_page_handler"]
+__all__ = ["answer_at_once", "early_page_handler", "new_session_page", "make_session", "panel_application"]
+
+
+def panel_application(views: dict[str, Callable[[], Any]], title: str, websocket_origins: list[str],
+                      absolute_url: str) -> Any:
+    """The Bokeh application serving Panel ``views``, configured as ``pn.serve`` configures its server's.
+
+    It has no socket: it is given to ``bokeh.server.server.BaseServer`` with an HTTP server made
+    over sockets already bound (Bokeh's API for coordinating its server's parts explicitly).  Made
+    from public parts of the installed versions (Bokeh 3.9, Panel 1.9):
+    ``panel.io.application.build_applications`` (Panel's applications, as ``pn.serve`` builds them),
+    ``panel.io.server.get_static_routes`` (Panel's extra routes: its components' resources) and
+    ``bokeh.server.tornado.BokehTornado``, with Panel's page index, icon and cookie settings.
+
+    Parameters
+    ----------
+    views : dict of str to callable
+        URL path to the function making a session's view.
+    title : str
+        The pages' title.
+    websocket_origins : list of str
+        The hosts (``host:port``) allowed to open a session's websocket.
+    absolute_url : str
+        The server's address (``http://host:port/``).
+
+    Returns
+    -------
+    bokeh.server.tornado.BokehTornado
+        Not initialised: ``BaseServer`` does it on its event loop.
+    """
+    from bokeh.core.validation import silence
+    from bokeh.core.validation.warnings import EMPTY_LAYOUT
+    from bokeh.server.tornado import BokehTornado
+    from panel.config import config
+    from panel.io.application import build_applications
+    from panel.io.resources import DIST_DIR
+    from panel.io.server import INDEX_HTML, get_static_routes
+
+    silence(EMPTY_LAYOUT, True)  # as pn.serve does: Panel's layouts may be empty until filled
+    return BokehTornado(build_applications(views, title=title), extra_websocket_origins=websocket_origins,
+                        absolute_url=absolute_url, extra_patterns=get_static_routes({}), index=INDEX_HTML,
+                        ico_path=str(DIST_DIR / "images" / "favicon.ico"), cookie_path=config.cookie_path,
+                        cookie_secret=config.cookie_secret)
+
+
+def new_session_page(app: Any, app_context: Any, request: Any, title: str) -> tuple[str, str, str]:
+    """The page Panel's handler writes for ``request``, naming a new session that is not made yet.
+
+    Parameters
+    ----------
+    app : bokeh.server.tornado.BokehTornado
+        The server's application.
+    app_context : bokeh.server.contexts.ApplicationContext
+        The application at ``/``.
+    request : tornado.httputil.HTTPServerRequest
+        The page's request (its headers and cookies go into the session's token, as Panel's handler puts them).
+    title : str
+        The page's title.
+
+    Returns
+    -------
+    tuple of str
+        ``(page, session_id, token)``.
+    """
+    from bokeh.embed.util import RenderItem
+    from bokeh.util.token import generate_jwt_token, generate_session_id
+    from panel.config import config
+    from panel.io.resources import BASE_TEMPLATE, LOCAL_DIST, Resources, bundle_resources
+    from panel.io.server import _request_token_payload, html_page_for_render_items, register_issued_token
+
+    payload = _request_token_payload(app, request)  # what Panel's handler puts in the token
+    payload.update(app_context.application.process_request(request))
+    session_id = generate_session_id(secret_key=app.secret_key, signed=app.sign_sessions)
+    token = generate_jwt_token(session_id, secret_key=app.secret_key, signed=app.sign_sessions,
+                               expiration=app.session_token_expiration, extra_payload=payload)
+    if not app.sign_sessions:
+        register_issued_token(token, app.session_token_expiration)
+    resources = Resources.from_bokeh(app.resources())
+    item = RenderItem(token=token, roots=[], use_for_title=False)
+    variables = {"theme_name": config.theme, "dist_url": LOCAL_DIST}
+    page = html_page_for_render_items(bundle_resources([], resources), {}, [item], title,
+                                      template=BASE_TEMPLATE, template_variables=variables)
+    return page, session_id, token
+
+
+async def make_session(app_context: Any, session_id: str, request: Any, token: str,
+                       before_session: Callable[[], Awaitable[None]] | None = None) -> None:
+    """Make the session a page names (after the page is sent), unless its websocket made it first.
+
+    Parameters
+    ----------
+    app_context : bokeh.server.contexts.ApplicationContext
+        The application at ``/``.
+    session_id, token : str
+        The session the page names, and its token.
+    request : tornado.httputil.HTTPServerRequest
+        The page's request.
+    before_session : coroutine function, optional
+        Awaited first (the studio: until the page made ahead in a thread is ready, so that the
+        event loop keeps serving the scripts meanwhile).
+    """
+    from panel.io.resources import LOCAL_DIST, patch_model_css
+    from panel.io.state import set_curdoc
+
+    if before_session is not None:
+        await before_session()
+    session = await app_context.create_session_if_needed(session_id, request, token)
+    doc = session.document
+    with set_curdoc(doc):
+        for root in doc.roots:  # the style sheets' addresses, as Panel's handler sets them
+            patch_model_css(root, dist_url=LOCAL_DIST)
 
 
 def early_page_handler(title: str, before_session: Callable[[], Awaitable[None]] | None = None) -> type:
@@ -36,12 +146,8 @@ def early_page_handler(title: str, before_session: Callable[[], Awaitable[None]]
     type
         A tornado request handler class for the application's page.
     """
-    from bokeh.embed.util import RenderItem
-    from bokeh.util.token import generate_jwt_token, generate_session_id
     from panel.config import config
-    from panel.io.resources import BASE_TEMPLATE, LOCAL_DIST, Resources, bundle_resources, patch_model_css
-    from panel.io.server import DocHandler, html_page_for_render_items, register_issued_token
-    from panel.io.state import set_curdoc
+    from panel.io.server import DocHandler
 
     class EarlyPageHandler(DocHandler):
         """Panel's page handler, answering with the page first and making the session after it."""
@@ -51,40 +157,24 @@ def early_page_handler(title: str, before_session: Callable[[], Awaitable[None]]
                 await super().get(*args, **kwargs)
                 return
             self.set_header("Cache-Control", "no-store")  # the page names a short-lived session
-            app = self.application
-            payload = self._generate_token_payload()
-            session_id = generate_session_id(secret_key=app.secret_key, signed=app.sign_sessions)
-            token = generate_jwt_token(session_id, secret_key=app.secret_key, signed=app.sign_sessions,
-                                       expiration=app.session_token_expiration, extra_payload=payload)
-            if not app.sign_sessions:
-                register_issued_token(token, app.session_token_expiration)
-            resources = Resources.from_bokeh(app.resources())
-            item = RenderItem(token=token, roots=[], use_for_title=False)
-            variables = {"theme_name": config.theme, "dist_url": LOCAL_DIST}
-            page = html_page_for_render_items(bundle_resources([], resources), {}, [item], title,
-                                              template=BASE_TEMPLATE, template_variables=variables)
+            page, session_id, token = new_session_page(self.application, self.application_context, self.request,
+                                                       title)
             self.set_header("Content-Type", "text/html")
             self.write(page)
             await self.finish()
             # now the session, while the browser loads the scripts; the websocket waits for it if it comes first
-            if before_session is not None:
-                await before_session()
-            session = await self.application_context.create_session_if_needed(session_id, self.request, token)
-            doc = session.document
-            with set_curdoc(doc):
-                for root in doc.roots:  # the style sheets' addresses, as Panel's handler sets them
-                    patch_model_css(root, dist_url=LOCAL_DIST)
+            await make_session(self.application_context, session_id, self.request, token, before_session)
 
     return EarlyPageHandler
 
 
-def answer_at_once(server: Any, title: str, before_session: Callable[[], Awaitable[None]] | None = None) -> bool:
-    """Make ``server``'s page handler (the application at ``/``) the one of :func:`early_page_handler`.
+def answer_at_once(app: Any, title: str, before_session: Callable[[], Awaitable[None]] | None = None) -> bool:
+    """Make ``app``'s page handler (the application at ``/``) the one of :func:`early_page_handler`.
 
     Parameters
     ----------
-    server : bokeh.server.server.Server
-        The studio's server, not started yet (``pn.serve(..., start=False)``).
+    app : bokeh.server.tornado.BokehTornado
+        The studio's Bokeh application (:func:`panel_application`), its server not started yet.
     title : str
         The page's title.
     before_session : coroutine function, optional
@@ -99,7 +189,7 @@ def answer_at_once(server: Any, title: str, before_session: Callable[[], Awaitab
 
     handler = early_page_handler(title, before_session)
     changed = False
-    for rule in server._tornado.wildcard_router.rules:
+    for rule in app.wildcard_router.rules:
         if rule.target is DocHandler:
             rule.target = handler
             changed = True

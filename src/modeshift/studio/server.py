@@ -9,7 +9,6 @@ from __future__ import annotations
 import signal
 import socket
 import sys
-import time
 from collections.abc import Callable
 from typing import Any
 
@@ -145,6 +144,10 @@ def serve(setup: Any, host: str = LOCALHOST, port: int | None = None, open_brows
           echo: Callable[[str], None] = print, on_ready: Callable[[str], None] | None = None) -> None:
     """Serve the studio until Ctrl-C or SIGTERM.
 
+    The address is bound and printed first, before Panel is imported (:class:`.listen.EarlyServer`:
+    the browser loads the page's scripts meanwhile); Panel is imported in a thread, and the
+    studio's Panel/Bokeh server is then made on the event loop and takes over the address.
+
     Parameters
     ----------
     setup : Setup
@@ -160,16 +163,84 @@ def serve(setup: Any, host: str = LOCALHOST, port: int | None = None, open_brows
     on_ready : callable, optional
         Called with the URL once the server listens.
     """
-    t0 = time.perf_counter()
-    import panel as pn
+    import threading
 
-    from .firstload import answer_at_once
-    from .page import make_page
+    from .listen import EarlyServer
 
-    port = free_port(host) if port is None else port
+    early = EarlyServer(host, port, TITLE)
+    port = early.port
     shown = f"[{host}]" if ":" in host else host
     origin = [f"{shown}:{port}"] + ([f"localhost:{port}"] if host == LOCALHOST else [])
-    pool = PagePool(lambda: make_page(setup, complete=False))
+    url = f"http://{shown}:{port}/"
+    loop = early.io_loop
+    made: dict[str, Any] = {}  # the server, once made; an error met while making it
+    stopping = {"done": False}
+
+    def make_server() -> None:  # on the event loop, once Panel is imported
+        try:
+            made["server"] = _studio_server(setup, early, url, origin)
+        except BaseException as exc:  # pragma: no cover - Panel or Bokeh failing to start
+            made["error"] = exc
+            _shutdown()
+
+    def imports() -> None:  # in a thread: the event loop answers the page and sends its scripts meanwhile
+        try:
+            import panel  # noqa: F401
+
+            from . import firstload, page  # noqa: F401
+        except BaseException as exc:  # pragma: no cover - a broken installation
+            made["error"] = exc
+            loop.add_callback(_shutdown)
+            return
+        loop.add_callback(make_server)
+
+    def stop(*_: Any) -> None:
+        if stopping["done"]:
+            return
+        stopping["done"] = True
+        loop.asyncio_loop.call_soon_threadsafe(_shutdown)  # safe from a signal handler (the loop's self-pipe)
+
+    def _shutdown() -> None:
+        stopping["done"] = True
+        if "server" in made:
+            made.pop("server").stop()
+        early.stop()
+        loop.stop()
+
+    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        echo(f"modeshift studio: {url} (Ctrl-C stops it)")
+        sys.stdout.flush()
+        if on_ready is not None:
+            on_ready(url)
+        threading.Thread(target=imports, name="studio-imports", daemon=True).start()
+        if open_browser:
+            loop.add_callback(_open, url)
+        loop.start()
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        if not stopping["done"]:
+            _shutdown()
+    if "error" in made:
+        raise made["error"]
+    echo("modeshift studio: stopped")
+
+
+def _studio_server(setup: Any, early: Any, url: str, origin: list[str]) -> Any:
+    """The studio's Panel/Bokeh server, served through ``early``'s socket (made on the event loop).
+
+    Bokeh's ``bokeh.server.server.BaseServer(io_loop, tornado_app, http_server)`` (Bokeh 3.9's API for
+    a server whose parts are made by the caller): the Bokeh application Panel's ``pn.serve`` would make
+    (:func:`.firstload.panel_application`) and the HTTP server over the address already bound.
+    """
+    import panel as pn
+    from bokeh.server.server import BaseServer
+
+    from .firstload import answer_at_once, panel_application
+    from .page import make_page
+
+    pool = PagePool(lambda: make_page(setup, complete=False))  # the first page, made in a thread from now
 
     def session() -> Any:
         from .browser import speed_up_redraws
@@ -179,42 +250,15 @@ def serve(setup: Any, host: str = LOCALHOST, port: int | None = None, open_brows
         doc = pn.state.curdoc
         # the tooltips and the parts under the plots once the first screen is drawn; on the next tick, where
         # the session counts as loaded and the changes go out as one message (not one per change)
-        pn.state.onload(lambda: doc.add_next_tick_callback(page.complete))
+        pn.state.onload(lambda: doc.add_next_tick_callback(lambda: page.complete(doc)))
         return page.view
 
-    server = pn.serve({"/": session}, port=port, address=host, websocket_origin=origin,
-                      show=False, start=False, title=TITLE, verbose=False)
-    answer_at_once(server, TITLE, pool.ready)  # the page's scripts load while its session is made
-    url = f"http://{shown}:{port}/"
-    loop = server.io_loop
-    stopping = {"done": False}
-
-    def stop(*_: Any) -> None:
-        if stopping["done"]:
-            return
-        stopping["done"] = True
-        loop.asyncio_loop.call_soon_threadsafe(_shutdown)  # safe from a signal handler (the loop's self-pipe)
-
-    def _shutdown() -> None:
-        server.stop()
-        loop.stop()
-
-    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        server.start()  # listening: the first page is being made (the pool), the browser may come now
-        echo(f"modeshift studio: {url} (ready in {time.perf_counter() - t0:.1f} s; Ctrl-C stops it)")
-        sys.stdout.flush()
-        if on_ready is not None:
-            on_ready(url)
-        if open_browser:
-            loop.add_callback(_open, url)
-        loop.start()
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-        if not stopping["done"]:
-            server.stop()
-    echo("modeshift studio: stopped")
+    app = panel_application({"/": session}, TITLE, origin, url)
+    answer_at_once(app, TITLE, pool.ready)  # a page asked for from now on: answered before its session
+    server = BaseServer(early.io_loop, app, early.http_server)
+    early.hand_over(app, pool.ready)  # a page being answered: its rest, then its session
+    server.start()
+    return server
 
 
 def _open(url: str) -> None:
