@@ -43,6 +43,105 @@ static void matvec(const double *a, const double *x, double *y) {
     }
 }
 
+/* expm(X) in w->E with X = G t / 2^sq already in w->X, E = T = I: the degree-18 Taylor polynomial, then sq
+   squarings, every matrix product summed over k = 0..8 in order (the reference; any input) */
+static void expm_dense(work *w, int sq) {
+    for (int k = 1; k < 19; k++) {
+        matmul(w->T, w->X, w->TMP);
+        for (int q = 0; q < NM; q++) {
+            w->T[q] = w->TMP[q] / k;
+            w->E[q] += w->T[q];
+        }
+    }
+    for (int i = 0; i < sq; i++) {
+        matmul(w->E, w->E, w->TMP);
+        for (int q = 0; q < NM; q++) w->E[q] = w->TMP[q];
+    }
+}
+
+/* the same as expm_dense bit for bit, without the products whose factor is an exact zero of the generator's
+   structure: G (so X and its powers) is zero in row 8 and in columns 4-7, and expm(X) is zero where I + the
+   powers are.  A product with an exact-zero factor and a finite other factor is +-0; a sum starts at +0, is
+   then never -0 (round to nearest), and x + (+-0) = x: leaving those products out changes no bit.  Returns 0
+   (nothing is left in w->E that counts) when a matrix holds a non-finite number, where 0 * inf would have
+   made a NaN: the caller then runs expm_dense. */
+#define ZX(r, c) w->X[NZ * (r) + (c)]
+#define ZT(r, c) w->T[NZ * (r) + (c)]
+#define ZE(r, c) w->E[NZ * (r) + (c)]
+#define ZM(r, c) w->TMP[NZ * (r) + (c)]
+static int expm_structured(work *w, int sq) {
+    static const int PC[5] = {0, 1, 2, 3, 8}; /* the columns in which the powers of G can be non-zero */
+    int ok = 1;
+    for (int q = 0; q < NM; q++) ok &= isfinite(w->X[q]) != 0;
+    for (int r = 0; r < NZ; r++) {
+        ok &= ZX(8, r) == 0.0;
+        for (int c = 4; c < 8; c++) ok &= ZX(r, c) == 0.0;
+    }
+    if (!ok) return 0;
+    for (int k = 1; k < 19; k++) {
+        for (int r = 0; r < 8; r++) {
+            for (int j = 0; j < 5; j++) {
+                int c = PC[j];
+                double acc = 0.0;
+                if (k == 1) {
+                    acc += ZX(r, c); /* T = I: the one term I[r][r] X[r][c], 1 * x = x */
+                } else {
+                    acc += ZT(r, 0) * ZX(0, c);
+                    acc += ZT(r, 1) * ZX(1, c);
+                    acc += ZT(r, 2) * ZX(2, c);
+                    acc += ZT(r, 3) * ZX(3, c);
+                }
+                ZM(r, c) = acc;
+            }
+        }
+        if (k == 1) {
+            for (int r = 0; r < NZ; r++) ZT(r, r) = 0.0; /* the rest of T = I X / 1: zeros */
+        }
+        for (int r = 0; r < 8; r++) {
+            for (int j = 0; j < 5; j++) {
+                int c = PC[j];
+                ZT(r, c) = ZM(r, c) / k;
+                ZE(r, c) += ZT(r, c);
+                ok &= isfinite(ZT(r, c)) != 0 && isfinite(ZE(r, c)) != 0;
+            }
+        }
+        if (!ok) return 0;
+    }
+    for (int i = 0; i < sq; i++) {
+        for (int r = 0; r < 8; r++) {
+            for (int j = 0; j < 5; j++) {
+                int c = PC[j];
+                double acc = 0.0;
+                acc += ZE(r, 0) * ZE(0, c);
+                acc += ZE(r, 1) * ZE(1, c);
+                acc += ZE(r, 2) * ZE(2, c);
+                acc += ZE(r, 3) * ZE(3, c);
+                if (r >= 4) acc += ZE(r, r) * ZE(r, c);
+                if (c == 8) acc += ZE(r, 8) * ZE(8, 8);
+                ZM(r, c) = acc;
+            }
+        }
+        for (int r = 4; r < NZ; r++) ZM(r, r) = 0.0 + ZE(r, r) * ZE(r, r);
+        for (int r = 0; r < 8; r++) {
+            for (int j = 0; j < 5; j++) {
+                int c = PC[j];
+                ZE(r, c) = ZM(r, c);
+                ok &= isfinite(ZE(r, c)) != 0;
+            }
+        }
+        for (int r = 4; r < NZ; r++) {
+            ZE(r, r) = ZM(r, r);
+            ok &= isfinite(ZE(r, r)) != 0;
+        }
+        if (!ok) return 0;
+    }
+    return 1;
+}
+#undef ZX
+#undef ZT
+#undef ZE
+#undef ZM
+
 /* dst = expm(G t): scaling and squaring of a degree-18 Taylor polynomial (the result is also left in w->E) */
 static void expm_t(work *w, double t, double *dst) {
     double norm = 0.0;
@@ -54,25 +153,21 @@ static void expm_t(work *w, double t, double *dst) {
     int sq = 0;
     if (norm > 0.5) sq = (int)ceil(log2(norm / 0.5));
     double scale = t / pow(2.0, (double)sq);
-    for (int q = 0; q < NM; q++) {
-        w->X[q] = w->G[q] * scale;
-        w->E[q] = 0.0;
-        w->T[q] = 0.0;
-    }
-    for (int r = 0; r < NZ; r++) {
-        w->E[NZ * r + r] = 1.0;
-        w->T[NZ * r + r] = 1.0;
-    }
-    for (int k = 1; k < 19; k++) {
-        matmul(w->T, w->X, w->TMP);
+    for (int pass = 0; pass < 2; pass++) {
         for (int q = 0; q < NM; q++) {
-            w->T[q] = w->TMP[q] / k;
-            w->E[q] += w->T[q];
+            w->X[q] = w->G[q] * scale;
+            w->E[q] = 0.0;
+            w->T[q] = 0.0;
         }
-    }
-    for (int i = 0; i < sq; i++) {
-        matmul(w->E, w->E, w->TMP);
-        for (int q = 0; q < NM; q++) w->E[q] = w->TMP[q];
+        for (int r = 0; r < NZ; r++) {
+            w->E[NZ * r + r] = 1.0;
+            w->T[NZ * r + r] = 1.0;
+        }
+        if (pass == 1) {
+            expm_dense(w, sq);
+        } else if (expm_structured(w, sq)) {
+            break;
+        }
     }
     if (dst != w->E) {
         for (int q = 0; q < NM; q++) dst[q] = w->E[q];
