@@ -26,6 +26,63 @@ if os.environ.get("PYTEST_XDIST_WORKER") and os.environ.get("COLUMNS") == "80":
     os.environ.pop("COLUMNS")
 
 
+# --- make test's two processes (pytest -n 2 --dist loadscope) -------------------------------------------------------
+
+LONGEST_FIRST = (
+    "test_robust_tuning.py", "test_newcomer.py", "test_fuzz.py", "test_studio.py", "test_bench_v2_lockup.py",
+    "test_shipped_sources.py", "test_pages_layout.py", "test_new_law.py", "test_sweep_integrity.py",
+    "test_sweep_dask.py", "test_report.py", "test_tuning.py", "test_sweep_worker_death.py",
+    "test_bench_step_cost.py", "test_bench.py", "test_codegen.py",
+)
+"""The modules that take longest in a whole run (``--durations``), longest first: handed out first, so that
+the last modules to run are short ones and neither process waits long for the other at the end."""
+
+SHARED_SCOPES = {"test_golden.py": "test_report.py", "test_studio_latency.py": "test_studio.py",
+                 "test_terminal_tables.py": "test_pages_layout.py"}
+"""Modules that run in the process of another module, after it: they use its session fixture (the
+``reproduce`` report, the studio in the browser, a benchmark run), which each process makes once."""
+
+
+def _module_name(nodeid: str) -> str:
+    return nodeid.split("::", 1)[0].rsplit("/", 1)[-1]
+
+
+def pytest_collection_modifyitems(config, items):
+    """The longest modules first (:data:`LONGEST_FIRST`), a module that shares another's scope right after it
+    (:data:`SHARED_SCOPES`), the others in their order; each module's tests keep theirs."""
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    first = {}
+    for i, item in enumerate(items):
+        first.setdefault(_module_name(item.nodeid), i)
+
+    def key(pair):
+        i, item = pair
+        name = _module_name(item.nodeid)
+        host = SHARED_SCOPES.get(name, name)
+        return (rank.get(host, len(rank)), first.get(host, first[name]), host != name, i)
+
+    items[:] = [item for _, item in sorted(enumerate(items), key=key)]
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_make_scheduler(config, log):
+    """``--dist loadscope`` with the modules handed out in collection order (the order above, not by their
+    number of tests) and the modules of :data:`SHARED_SCOPES` in one scope."""
+    if config.getvalue("dist") != "loadscope":
+        return None
+    from xdist.scheduler import LoadScopeScheduling
+
+    class Scheduling(LoadScopeScheduling):
+        def _split_scope(self, nodeid: str) -> str:
+            scope = super()._split_scope(nodeid)
+            path, _, name = scope.rpartition("/")
+            host = SHARED_SCOPES.get(name)
+            return scope if host is None else f"{path}/{host}" if path else host
+
+    config.option.loadscopereorder = False
+    return Scheduling(config, log)
+
+
 class RecordingStrategy:
     """Wraps a strategy behind a plain Python object, so that the closed loop steps it through object
     mode, and keeps every command it issues (held and armed) and the speeds it is given."""
@@ -119,6 +176,33 @@ def recording_strategy() -> type[RecordingStrategy]:
 def recorder():
     """The :func:`record` helper, for tests that record runs of their own scenarios."""
     return record
+
+
+@pytest.fixture(scope="session")
+def reproduced(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    """``modeshift reproduce --out DIR --format json`` run once: ``(DIR, stdout)`` (tests/test_report.py checks the
+    files, tests/test_golden.py the numbers)."""
+    from typer.testing import CliRunner
+
+    from modeshift.cli import app
+
+    out = tmp_path_factory.mktemp("rep") / "report"
+    r = CliRunner().invoke(app, ["reproduce", "--out", str(out), "--format", "json"])
+    assert r.exit_code == 0, r.output
+    return out, r.stdout
+
+
+@pytest.fixture(scope="session")
+def bench_v1_nominal_realistic():
+    """``run_bench`` of every entry of ``tests/data/bench-tuned-defaults.toml`` on suite-v1's ``nominal`` and
+    ``realistic`` families, run once (tests/test_pages_layout.py lays out its page, tests/test_terminal_tables.py
+    its table); a test changes none of it."""
+    from modeshift.bench import load_suite, load_tuned, run_bench
+
+    defaults = Path(__file__).resolve().parent / "data" / "bench-tuned-defaults.toml"
+    suite = load_suite("v1")
+    return run_bench(suite, load_tuned(path=defaults), families=suite.select(["nominal", "realistic"]),
+                     tuned_source=str(defaults))
 
 
 def _chromium_executable() -> str | None:

@@ -61,10 +61,8 @@ def test_compare_agrees_with_the_recorded_outputs(args, golden):
     assert not diffs, "\n".join(diffs[:20])
 
 
-def test_reproduce_results_agree_with_the_recorded_outputs(tmp_path):
-    r = CliRunner().invoke(app, ["reproduce", "--out", str(tmp_path / "rep"), "--format", "json"])
-    assert r.exit_code == 0, r.output
-    new = json.loads((tmp_path / "rep" / "results.json").read_text())
+def test_reproduce_results_agree_with_the_recorded_outputs(reproduced):
+    new = json.loads((reproduced[0] / "results.json").read_text())
     diffs = _differences(new, json.loads((GOLDEN / "reproduce_results.json").read_text()))
     assert not diffs, "\n".join(diffs[:20])
 

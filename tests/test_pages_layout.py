@@ -18,7 +18,6 @@ import numpy as np
 import pytest
 
 import modeshift
-from modeshift.bench import load_suite, load_tuned, run_bench
 
 HERE = Path(__file__).resolve().parent
 DEFAULTS = HERE / "data" / "bench-tuned-defaults.toml"
@@ -94,12 +93,10 @@ def _assert_readable(res: dict) -> None:
 
 
 @pytest.fixture(scope="module")
-def bench_page(tmp_path_factory):
+def bench_page(tmp_path_factory, bench_v1_nominal_realistic):
     from modeshift.report.bench import write_bench_outputs
 
-    suite = load_suite("v1")
-    res = run_bench(suite, load_tuned(path=DEFAULTS), families=suite.select(["nominal", "realistic"]),
-                    tuned_source=str(DEFAULTS))
+    res = bench_v1_nominal_realistic
     out = tmp_path_factory.mktemp("bench") / "out"
     write_bench_outputs(res, out, command="modeshift bench --cases nominal,realistic --set-like-words-stay-whole")
     return out / "leaderboard.html", res

@@ -8,9 +8,7 @@ import re
 from pathlib import Path
 
 import pytest
-from typer.testing import CliRunner
 
-from modeshift.cli import app
 from modeshift.experiments import PAPER_EXPERIMENTS
 from modeshift.metrics import METRIC_KEYS
 from modeshift.paper import TABLE1
@@ -25,11 +23,8 @@ FIGURES = range(3, 18)
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("rep") / "report"
-    r = CliRunner().invoke(app, ["reproduce", "--out", str(out)])
-    assert r.exit_code == 0, r.output
-    return out
+def report(reproduced: tuple[Path, str]) -> Path:
+    return reproduced[0]
 
 
 def test_reproduce_writes_results_csvs_figures_and_page(report: Path) -> None:

@@ -11,7 +11,6 @@ import pytest
 from rich.console import Console
 from typer.testing import CliRunner
 
-from modeshift.bench import load_suite, load_tuned, run_bench
 from modeshift.cli import app
 from modeshift.cli.bench import render_leaderboard
 from modeshift.cli.tables import Col, fitted_tables
@@ -59,11 +58,8 @@ def _assert_leaderboard_whole(doc: dict, text: str, width: int) -> None:
 
 
 @pytest.fixture(scope="module")
-def doc():
-    suite = load_suite("v1")
-    res = run_bench(suite, load_tuned(path=DEFAULTS), families=suite.select(["nominal", "realistic"]),
-                    tuned_source=str(DEFAULTS))
-    d = json.loads(json.dumps(res.to_dict()))
+def doc(bench_v1_nominal_realistic):
+    d = json.loads(json.dumps(bench_v1_nominal_realistic.to_dict()))
     # wide values as a long run gives them: four-digit friction work, a tiny median, a long entry name
     d["leaderboard"][0]["wsl_worst_J"] = 1185.5648687861858
     d["leaderboard"][0]["bound_violations"] = 30070
