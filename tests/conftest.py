@@ -26,6 +26,30 @@ if os.environ.get("PYTEST_XDIST_WORKER") and os.environ.get("COLUMNS") == "80":
     os.environ.pop("COLUMNS")
 
 
+# --- the command line, built once per process ----------------------------------------------------------------------
+
+def _command_built_once():
+    """``typer.testing.CliRunner.invoke`` builds the click command of the app again on every call (a few tens of
+    ms: every command's signature read anew); the program builds it once per process, and so do the tests:
+    each invocation still parses its arguments, makes its context and runs the command."""
+    import typer.main
+    import typer.testing
+
+    built: dict[int, tuple[object, object]] = {}
+
+    def get_command(typer_instance):
+        hit = built.get(id(typer_instance))
+        if hit is None or hit[0] is not typer_instance:
+            hit = (typer_instance, typer.main.get_command(typer_instance))
+            built[id(typer_instance)] = hit
+        return hit[1]
+
+    typer.testing._get_command = get_command
+
+
+_command_built_once()
+
+
 # --- make test's two processes (pytest -n 2 --dist loadscope) -------------------------------------------------------
 
 LONGEST_FIRST = (

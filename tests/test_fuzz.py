@@ -157,9 +157,19 @@ NAME_BAD = st.one_of(
 )
 
 
+_SHIPPED_FLAT: dict[str, dict[str, Any]] = {}
+
+
+def shipped_flat(base: str) -> dict[str, Any]:
+    """The values of shipped ``base``, read once (a copy)."""
+    if base not in _SHIPPED_FLAT:
+        _SHIPPED_FLAT[base] = load_scenario(base).to_flat()
+    return dict(_SHIPPED_FLAT[base])
+
+
 def repair(base: str, values: dict[str, Any]) -> dict[str, Any]:
     """Make ``values`` (changes of shipped ``base``) obey the rules between values, by adding changes."""
-    flat = {**load_scenario(base).to_flat(), **values}
+    flat = {**shipped_flat(base), **values}
     out = dict(values)
 
     def put(k: str, v: Any) -> None:
@@ -314,7 +324,7 @@ def invalid_scenario_files(draw) -> tuple[dict[str, bytes], str, str, tuple[str,
         needles = ("extends", "folder")
     elif kind == "cross_rule":
         rule = draw(st.sampled_from(["T_dem", "lock_tol", "stall", "mu", "N_c"]))
-        flat = {**load_scenario(base).to_flat(), **values}
+        flat = {**shipped_flat(base), **values}
         if rule == "T_dem":
             values["driver.T_dem0_Nm"] = min(flat["driver.T_dem_max_Nm"] + draw(st.floats(1e-6, 100)), 2000)
             values["driver.T_dem_max_Nm"] = min(flat["driver.T_dem_max_Nm"], 1999)
