@@ -16,6 +16,7 @@ from modeshift.metrics.iso2631 import wd_analog
 from modeshift.native import ffi, lib
 from modeshift.plant import layout as PL
 from modeshift.scenario import ScenarioBatch
+from modeshift.simulate import simulate_metrics
 from modeshift.simulate.cabin import cabin_jerk_recomputed
 
 RATES_HZ = (1000.0, 2000.0, 5000.0, 10000.0)
@@ -195,3 +196,22 @@ def test_paper_mpc_in_physical_time_converges_as_the_sample_time_shrinks():
     cab, _ = _cabin_and_fd("paper-2014", "paper-mpc", physical_mpc=True)
     d = np.abs(np.diff(cab))
     assert d[2] < d[0] and abs(cab[3] - cab[2]) <= 0.05 * cab[3], cab
+
+
+@pytest.mark.parametrize("duration_s", [1.5, 120.0])
+def test_scenarios_run_in_pairs_give_the_metrics_of_a_scenario_run_alone(duration_s):
+    # a batch of two runs its scenarios as a pair, their cabin filters after both runs (csrc/loop/transition.c);
+    # a batch of one runs it sample by sample.  At 120 s and 10 kHz the run's 1.2 million accelerometer samples
+    # are more than a log keeps (MS_CABIN_LOG_MAX_VALUES, 2**20): its filter goes on sample by sample from there
+    sc = modeshift.load_scenario("paper-2014", overrides={"sim.duration_s": duration_s,
+                                                          "sim.accelerometer_rate_Hz": 10000.0})
+    alone = simulate_metrics(ScenarioBatch.from_scenarios([sc]), "paper-mpc")
+    pair = simulate_metrics(ScenarioBatch.from_scenarios([sc, sc]), "paper-mpc")
+    assert duration_s < 100 or duration_s / sc.sim.sample_time_s * 100 > 2**20
+    assert list(alone.status) == ["ok"] and list(pair.status) == ["ok", "ok"]
+    for key, value in {**alone.metrics, **alone.extended}.items():
+        a = np.asarray(value, dtype=float)
+        for j in range(2):
+            b = np.asarray({**pair.metrics, **pair.extended}[key], dtype=float)[j : j + 1]
+            assert np.array_equal(a, b, equal_nan=True) and np.array_equal(np.signbit(a), np.signbit(b)), key
+    assert np.isfinite(alone.extended["cabin_jerk_max_m_s3"]).all()

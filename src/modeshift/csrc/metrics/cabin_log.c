@@ -19,6 +19,7 @@ void ms_cabin_log_start(ms_cabin_log *L, const ms_metrics_state *ms) {
 
 int ms_cabin_log_add(ms_cabin_log *L, const ms_metrics_state *ms, int64_t k, const ms_plant_out *out) {
     int32_t n = out->n_acc;
+    if (L->ns >= MS_CABIN_LOG_MAX_SAMPLES || L->nu + n > MS_CABIN_LOG_MAX_VALUES) return 0;
     if (L->ns == L->cap_s) {
         int64_t cap = L->cap_s ? 2 * L->cap_s : 256;
         ms_cabin_sample *p = realloc(L->smp, (size_t)cap * sizeof(*p));
