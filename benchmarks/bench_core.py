@@ -175,9 +175,17 @@ def _first_wall(cmd: list[str], env: dict[str, str]) -> float:
         return time.perf_counter() - t
 
 
+def _python_env(src: Path) -> dict[str, str]:
+    """This environment with ``src`` first on the path and bytecode written as on a user's machine (a shell that sets
+    ``PYTHONDONTWRITEBYTECODE`` would otherwise make every run compile every module, the warm ones too)."""
+    e = dict(os.environ, PYTHONPATH=str(src))
+    e.pop("PYTHONDONTWRITEBYTECODE", None)
+    return e
+
+
 def cli(src: Path, repeats: int) -> dict[str, float]:
     """``modeshift run`` end to end, warm (median) and its first run after an install."""
-    e = dict(os.environ, PYTHONPATH=str(src))
+    e = _python_env(src)
     with tempfile.TemporaryDirectory() as out:
         # the console script's entry point (``modeshift.cli:app``), the same in both layouts
         cmd = [sys.executable, "-c", "import sys; from modeshift.cli import app; sys.argv[0] = 'modeshift'; app()",
@@ -187,7 +195,7 @@ def cli(src: Path, repeats: int) -> dict[str, float]:
 
 def start(src: Path, repeats: int) -> dict[str, float]:
     """``import modeshift`` (warm, median) and the plant's first use after an install."""
-    e = dict(os.environ, PYTHONPATH=str(src))
+    e = _python_env(src)
     return {"import_s": _median_wall([sys.executable, "-c", "import modeshift"], e, repeats),
             "plant_first_s": _first_wall([sys.executable, "-c", PLANT_FIRST], e)}
 
