@@ -200,6 +200,16 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
     parts = _chunks(B, CHUNK_SCENARIOS) if compact and native else [(0, B)]
     rows = -(-B // len(parts))  # scenarios the loop's table holds at once: the largest chunk
     pre = None if strategy is None and len(parts) > 1 else prepared(batch, controller if strategy is None else None)
+    post, post_x = 5 * Ts, COMFORT_POST_LOCK_S
+    if (strategy is None and len(parts) == 1 and pre.template is not None and _store_free(compact, B)
+            and not _python_solver(pre.template.law)):
+        # a small batch of a kept design: its run planned once for these values (one block, one struct)
+        out = pre.plan(energies, record, post, post_x).run(seed_)
+        t = pre.template
+        cnt = getattr(t.law, "counters", None)
+        counters = {} if cnt is None else {k: np.concatenate([v]) for k, v in cnt(out["LS"]).items()}
+        return _outcome(t.name, DenseStore(out["REC"], out["REC1"]) if record else None, out["INFO"], out["RES"],
+                        counters, B, Ts, N)
     REC = _nan((rows, nrec, N)) if record else np.zeros((1, nrec, 1))
     REC1 = _nan((rows, loop.N_REC1, N + 1)) if record else np.zeros((1, loop.N_REC1, 1))
     store = CompactStore(B, N, nrec, Ts, precision) if compact else None
@@ -209,7 +219,6 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
     scratch = (PS, MSt, REC, REC1)
     INFO = np.zeros((B, loop.N_INFO))
     RES = np.zeros(B, MS.RESULT_DTYPE)
-    post, post_x = 5 * Ts, COMFORT_POST_LOCK_S
     counters: dict[str, np.ndarray] = {}
     with PythonCallbacks() as calls:
         if native:
@@ -222,7 +231,7 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
                 pre_c, strat = _chunk_design(batch, controller, j0, j1) if own else (pre, shared)
                 name = strat.name
                 law = strat.law
-                python_solver = isinstance(law, ConstrainedMPCLaw) and law.solver_name != NATIVE_SOLVER
+                python_solver = _python_solver(law)
                 if python_solver and (own or j0 == 0):
                     for j in range(strat.law_int.shape[0]):
                         strat.law_int[j, 0] = calls.add(law.python_solver(j))
@@ -263,6 +272,22 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
         REC = REC1 = None  # the scratch table freed before the results are read
     elif record:
         store = DenseStore(REC, REC1)
+    return _outcome(name, store, INFO, RES, counters, B, Ts, N)
+
+
+def _python_solver(law: Any) -> bool:
+    """Whether the law's QP is solved in Python (called back from the C loop, on the caller's thread)."""
+    return isinstance(law, ConstrainedMPCLaw) and law.solver_name != NATIVE_SOLVER
+
+
+def _store_free(compact: bool, B: int) -> bool:
+    """Whether a run keeps its table as the loop writes it, on one thread (a small batch)."""
+    return not compact and B < PARALLEL_MIN_BATCH
+
+
+def _outcome(name: str, store: DenseStore | CompactStore | None, INFO: np.ndarray, RES: np.ndarray,
+             counters: dict[str, np.ndarray], B: int, Ts: float, N: int) -> tuple:
+    """What :func:`_run` returns, from the run's info and result rows (``_run``'s tuple)."""
     if _RES_FLOAT_COLUMNS:  # every metric a row of one (metrics, B) copy, not one copy per field
         cols = RES.view(np.float64).reshape(B, len(_RES_COLUMN)).T.copy()
         metrics = {k: cols[_RES_COLUMN[k]] for k in METRIC_KEYS}

@@ -22,7 +22,7 @@ from ..control import layout as C
 from ..native import ffi, lib, run_split
 from . import loop
 
-__all__ = ["run_native", "run_python", "strategy_rows"]
+__all__ = ["run_native", "run_python", "strategy_rows", "RunPlan"]
 
 # the loop's constants are the C's (ms_loop.h)
 assert (loop.N_INFO, loop.N_DRV, loop.N_REC, loop.N_REC_ENERGY, loop.N_REC1) == (
@@ -155,6 +155,98 @@ def run_native(kinds: tuple[int, int, int], SP: np.ndarray, SS: np.ndarray, LP: 
                      REC1, MSt, INFO, RES, OUT)
     B = PP.shape[0]
     run_split(lib.ms_loop_run, b, B, int(threads))
+
+
+class RunPlan:
+    """A small batch's run of a designed strategy, planned once: its ``ms_loop_batch`` with the constant fields
+    filled (the strategy's and the plant's constants, the horizon, the comfort filters: pointers into read-only
+    arrays it keeps), and one block of bytes laid out as every array the run writes (:data:`FIELDS`), with their
+    values at the start (the strategy's rows after its reset, the plant states, metrics accumulators, run info and
+    results zero, the recorded rows NaN).  A run copies the block and the struct (two copies, no per-array
+    allocation or check: every array was checked once, by :func:`_batch`, in the plan) and points the struct into
+    the copy; the numbers are those of :func:`run_native` on the same arrays.
+
+    Parameters
+    ----------
+    kinds : tuple of int
+        The strategy's law number, estimator and limiter kinds.
+    SP, LP : ndarray
+        The strategy's and the law's constants (kept, read-only).
+    SS, LS, LI : ndarray
+        The strategy's, the law's and the law's integer memory at the start of a run (copied into the block).
+    PP, DRV, sos : ndarray
+        The plant's parameters, the driver's and the limits' rows, the comfort filters (kept, read-only).
+    N : int
+        Samples of the horizon.
+    Ts : float
+        Sample time, s.
+    energies, record : bool
+        Book the energies; keep the trajectories (else the recorded rows are a one-sample stub, as
+        :func:`run_native` is given them).
+    post, post_x : float
+        The comfort window after lock-up and its extension, s.
+    """
+
+    FIELDS = ("SS", "LS", "LI", "PS", "MS", "INFO", "RES", "REC", "REC1")
+    """The arrays a run writes, in the block's order (the names of :attr:`dtype`'s fields)."""
+    _CTYPES = ("double *", "double *", "int64_t *", "ms_plant_state *", "ms_metrics_state *", "double *",
+               "ms_metrics_result *", "double *", "double *")
+
+    def __init__(self, kinds: tuple[int, int, int], SP: np.ndarray, LP: np.ndarray, SS: np.ndarray, LS: np.ndarray,
+                 LI: np.ndarray, PP: np.ndarray, DRV: np.ndarray, sos: np.ndarray, N: int, Ts: float, energies: bool,
+                 record: bool, post: float, post_x: float):
+        from ..metrics import stream as MS
+        from ..plant import layout as PL
+
+        B = PP.shape[0]
+        nrec = loop.N_REC_ENERGY if energies else loop.N_REC
+        rec, rec1 = ((B, nrec, N), (B, loop.N_REC1, N + 1)) if record else ((1, nrec, 1), (1, loop.N_REC1, 1))
+        self.B = B
+        self.dtype = np.dtype([("SS", _F8, SS.shape), ("LS", _F8, LS.shape), ("LI", _I8, LI.shape),
+                               ("PS", PL.STATE_DTYPE, (B,)), ("MS", MS.STATE_DTYPE, (B,)),
+                               ("INFO", _F8, (B, loop.N_INFO)), ("RES", MS.RESULT_DTYPE, (B,)), ("REC", _F8, rec),
+                               ("REC1", _F8, rec1)])
+        if any(self.dtype.fields[k][1] % 8 for k in self.FIELDS):
+            raise RuntimeError("closed loop: a run's block with an array not on an 8-byte boundary")
+        self._offsets = tuple(self.dtype.fields[k][1] for k in self.FIELDS)
+        init = np.zeros(self.dtype.itemsize, np.uint8)
+        a = np.ndarray((), self.dtype, init)
+        a["SS"], a["LS"], a["LI"] = SS, LS, LI
+        if record:
+            a["REC"].fill(np.nan)
+            a["REC1"].fill(np.nan)
+        # the struct's constant fields, every array checked as run_native checks them (those of the block too)
+        self._template, self._keep = _batch(kinds, SP, a["SS"], LP, a["LS"], a["LI"], PP, a["PS"], DRV, 0, N, Ts,
+                                            energies, record, post, post_x, sos, a["REC"], a["REC1"], a["MS"],
+                                            a["INFO"], a["RES"], None)
+        init.flags.writeable = False
+        self._init = init
+
+    def run(self, seed: int) -> np.ndarray:
+        """Run every scenario from the planned start; the run's arrays, a 0-d record of :attr:`dtype`.
+
+        Parameters
+        ----------
+        seed : int
+            The sensors' noise seed.
+
+        Returns
+        -------
+        ndarray
+            Its fields (:data:`FIELDS`) the arrays :func:`run_native` leaves its results in.
+        """
+        blk = self._init.copy()
+        b = ffi.new("ms_loop_batch *", self._template[0])
+        p = ffi.from_buffer("char[]", blk)
+        cast = ffi.cast
+        o = self._offsets
+        t = self._CTYPES
+        b.SS, b.LS, b.LI = cast(t[0], p + o[0]), cast(t[1], p + o[1]), cast(t[2], p + o[2])
+        b.PS, b.MS, b.INFO = cast(t[3], p + o[3]), cast(t[4], p + o[4]), cast(t[5], p + o[5])
+        b.RES, b.REC, b.REC1 = cast(t[6], p + o[6]), cast(t[7], p + o[7]), cast(t[8], p + o[8])
+        b.seed = int(seed)
+        lib.ms_loop_run(b, 0, self.B)
+        return np.ndarray((), self.dtype, blk)
 
 
 def run_python(step: Callable[[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None], SP: np.ndarray,

@@ -18,7 +18,7 @@ from __future__ import annotations
 import copy
 import threading
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -29,6 +29,7 @@ from ..plant import layout as PL
 from ..scenario import ScenarioBatch
 from ..scenario.limits import physical_limits
 from . import loop
+from .native_loop import RunPlan
 
 __all__ = ["Prepared", "prepared", "clear_cache", "CACHE_MAX_BATCH", "CACHE_ENTRIES"]
 
@@ -67,6 +68,8 @@ class Prepared:
     DRV: np.ndarray
     sos: np.ndarray
     template: Strategy | None
+    plans: dict = field(default_factory=dict, compare=False, repr=False)
+    """The template's runs planned so far (:meth:`plan`)."""
 
     def strategy(self, controller: str, batch: ScenarioBatch) -> Strategy:
         """A strategy for one run: a copy of the template with fresh memory rows, or one built now.
@@ -87,6 +90,33 @@ class Prepared:
         s = _copy(self.template)
         s.reset()  # memory rows of its own (state, work, the law's): nothing written is shared
         return s
+
+
+    def plan(self, energies: bool, record: bool, post: float, post_x: float) -> RunPlan:
+        """The template's run of this batch, planned once (:class:`~.native_loop.RunPlan`).
+
+        Parameters
+        ----------
+        energies, record : bool
+            Book the energies; keep the trajectories.
+        post, post_x : float
+            The comfort window after lock-up and its extension, s.
+
+        Returns
+        -------
+        RunPlan
+        """
+        key = (energies, record, post, post_x)
+        p = self.plans.get(key)
+        if p is None:
+            t = self.template
+            if t is None:
+                raise RuntimeError("closed loop: no designed strategy to plan a run of")
+            # the template's rows are those of a strategy just reset (Strategy.reset, run by its constructor)
+            p = RunPlan(t.kinds, t.params, t.law.params, t.state, t.law_state, t.law_int, self.PP, self.DRV,
+                        self.sos, self.N, self.Ts, energies, record, post, post_x)
+            self.plans[key] = p
+        return p
 
 
 def _copy(obj: Strategy) -> Strategy:
