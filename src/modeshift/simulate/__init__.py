@@ -11,6 +11,7 @@ built-in strategy's batch end to end, a strategy written in Python sample by sam
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -127,14 +128,20 @@ def _check_run(batch: Any, controller: Any, strategy: Any, seed: Any) -> int | N
     return seed
 
 
+@functools.cache
+def _memory_checks() -> Any:
+    """The module that says how much memory the machine has (imported on first use)."""
+    from ..cycle import checks
+
+    return checks
+
+
 def _check_memory(B: int, N: int, n_signals: int) -> None:
     """Refuse, before allocating, a batch whose kept samples (and their table) need more than half the memory."""
-    from ..cycle.checks import physical_memory_bytes
-
     # the samples and the trajectory table made of them; a compact store's worst case (every predicted sample
     # missed: an index and a value each) is as large
     need = 2 * 8 * B * n_signals * (N + 1)
-    have = physical_memory_bytes()
+    have = _memory_checks().physical_memory_bytes()
     if have and need > have // 2:
         raise InputError(f"batch: {B:,} scenarios x {N:,} samples x {n_signals} signals kept need "
                          f"{need / 2**30:.1f} GiB, this machine has {have / 2**30:.1f} GiB; allowed: at most half of "
@@ -147,6 +154,17 @@ _RES_COLUMN = {k: i for i, k in enumerate(MS.RESULT_DTYPE.names)}
 _RES_FLOAT_COLUMNS = MS.RESULT_DTYPE.itemsize == 8 * len(_RES_COLUMN) and all(
     MS.RESULT_DTYPE.fields[k][:2] == (np.dtype(np.float64), 8 * i) for k, i in _RES_COLUMN.items())
 """The record is its metrics as consecutive float64 (it is read as a ``(B, metrics)`` table)."""
+_METRIC_ROWS = tuple((k, _RES_COLUMN[k]) for k in METRIC_KEYS)
+_EXTENDED_ROWS = tuple((k, _RES_COLUMN[k]) for k in EXTENDED_KEYS if k in _RES_COLUMN)
+"""Each metric and extended metric of the record with its column."""
+
+
+@functools.lru_cache(maxsize=32)
+def _sample_times(N: int, Ts: float) -> np.ndarray:
+    """``arange(N) Ts``, the sample start times (read-only: a result takes a copy)."""
+    t = np.arange(N) * Ts
+    t.flags.writeable = False
+    return t
 
 
 def _nan(shape: tuple[int, ...]) -> np.ndarray:
@@ -290,8 +308,8 @@ def _outcome(name: str, store: DenseStore | CompactStore | None, INFO: np.ndarra
     """What :func:`_run` returns, from the run's info and result rows (``_run``'s tuple)."""
     if _RES_FLOAT_COLUMNS:  # every metric a row of one (metrics, B) copy, not one copy per field
         cols = RES.view(np.float64).reshape(B, len(_RES_COLUMN)).T.copy()
-        metrics = {k: cols[_RES_COLUMN[k]] for k in METRIC_KEYS}
-        ext = {k: cols[_RES_COLUMN[k]] for k in EXTENDED_KEYS if k in _RES_COLUMN}
+        metrics = {k: cols[i] for k, i in _METRIC_ROWS}
+        ext = {k: cols[i] for k, i in _EXTENDED_ROWS}
     else:
         metrics = {k: RES[k].copy() for k in METRIC_KEYS}
         ext = {k: RES[k].copy() for k in EXTENDED_KEYS if k in RES.dtype.names}
@@ -364,7 +382,7 @@ def simulate_batch(batch: ScenarioBatch, controller: str = "paper-mpc", strategy
                          f"{', '.join(map(repr, PRECISIONS))}", field="trajectory_precision")
     name, store, metrics, ext, status, fail_t, (Ts, N) = _run(batch, controller, strategy, True, bool(energies),
                                                                seed, trajectory_precision)
-    return BatchResult(name, np.arange(N) * Ts, store, None, metrics, ext, status, fail_t, {"Ts": Ts})
+    return BatchResult(name, _sample_times(N, Ts).copy(), store, None, metrics, ext, status, fail_t, {"Ts": Ts})
 
 
 def simulate_metrics(batch: ScenarioBatch, controller: str = "paper-mpc", strategy: Any = None, *,

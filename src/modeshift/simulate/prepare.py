@@ -138,9 +138,28 @@ def _frozen(a: np.ndarray, keep: bool = True) -> np.ndarray:
     return a
 
 
+_NAMES_KEPT = 8
+"""How many orders of value names :func:`_key` numbers (the others are keyed by their tuple)."""
+_names_seen: list[tuple[str, ...]] = []
+
+
+def _names_code(names: tuple[str, ...]) -> int | tuple[str, ...]:
+    """The number of a tuple of value names among those seen (a tuple hashes anew each time, a number does not;
+    equal tuples of the same strings compare at once), or the tuple itself once :data:`_NAMES_KEPT` are."""
+    for i, seen in enumerate(_names_seen):
+        if seen == names:
+            return i
+    with _lock:
+        if len(_names_seen) < _NAMES_KEPT:
+            if names not in _names_seen:
+                _names_seen.append(names)
+            return _names_seen.index(names)
+    return names
+
+
 def _key(batch: ScenarioBatch, controller: str | None) -> tuple:
-    v = batch.values
-    return (controller, batch.size, tuple(v), batch._content(), tuple(batch.structural.items()))
+    return (controller, batch.size, _names_code(tuple(batch.values)), batch._content(),
+            tuple(batch.structural.items()))
 
 
 def _build(batch: ScenarioBatch, controller: str | None, keep: bool) -> Prepared:
