@@ -322,7 +322,7 @@ def _outcome(name: str, store: DenseStore | CompactStore | None, INFO: np.ndarra
     codes = INFO[:, loop.I_STATUS].astype(np.int64).tolist()  # Python ints at once, not one numpy scalar each
     status = [names[c] for c in codes]
     if B < PARALLEL_MIN_BATCH:  # a few scenarios: their statuses compared in Python, not through an array
-        failed = [j for j, c in enumerate(INFO[:, loop.I_STATUS].tolist()) if c >= loop.ST_BAD_COMMAND]
+        failed = [j for j, c in enumerate(codes) if c >= loop.ST_BAD_COMMAND]
     else:
         failed = np.flatnonzero(INFO[:, loop.I_STATUS] >= loop.ST_BAD_COMMAND).tolist()
     for j in failed:

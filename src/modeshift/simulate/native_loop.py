@@ -189,8 +189,6 @@ class RunPlan:
 
     FIELDS = ("SS", "LS", "LI", "PS", "MS", "INFO", "RES", "REC", "REC1")
     """The arrays a run writes, in the block's order (the names of :attr:`dtype`'s fields)."""
-    _CTYPES = ("double *", "double *", "int64_t *", "ms_plant_state *", "ms_metrics_state *", "double *",
-               "ms_metrics_result *", "double *", "double *")
 
     def __init__(self, kinds: tuple[int, int, int], SP: np.ndarray, LP: np.ndarray, SS: np.ndarray, LS: np.ndarray,
                  LI: np.ndarray, PP: np.ndarray, DRV: np.ndarray, sos: np.ndarray, N: int, Ts: float, energies: bool,
@@ -206,9 +204,9 @@ class RunPlan:
                                ("PS", PL.STATE_DTYPE, (B,)), ("MS", MS.STATE_DTYPE, (B,)),
                                ("INFO", _F8, (B, loop.N_INFO)), ("RES", MS.RESULT_DTYPE, (B,)), ("REC", _F8, rec),
                                ("REC1", _F8, rec1)])
-        if any(self.dtype.fields[k][1] % 8 for k in self.FIELDS):
+        if self.dtype.itemsize % 8 or any(self.dtype.fields[k][1] % 8 for k in self.FIELDS):
             raise RuntimeError("closed loop: a run's block with an array not on an 8-byte boundary")
-        self._offsets = tuple(self.dtype.fields[k][1] for k in self.FIELDS)
+        self._offsets = tuple(self.dtype.fields[k][1] // 8 for k in self.FIELDS)  # in doubles
         init = np.zeros(self.dtype.itemsize, np.uint8)
         a = np.ndarray((), self.dtype, init)
         a["SS"], a["LS"], a["LI"] = SS, LS, LI
@@ -237,13 +235,12 @@ class RunPlan:
         """
         blk = self._init.copy()
         b = ffi.new("ms_loop_batch *", self._template[0])
-        p = ffi.from_buffer("char[]", blk)
+        p = ffi.from_buffer("double[]", blk)  # the block in doubles (every field on an 8-byte boundary)
         cast = ffi.cast
         o = self._offsets
-        t = self._CTYPES
-        b.SS, b.LS, b.LI = cast(t[0], p + o[0]), cast(t[1], p + o[1]), cast(t[2], p + o[2])
-        b.PS, b.MS, b.INFO = cast(t[3], p + o[3]), cast(t[4], p + o[4]), cast(t[5], p + o[5])
-        b.RES, b.REC, b.REC1 = cast(t[6], p + o[6]), cast(t[7], p + o[7]), cast(t[8], p + o[8])
+        b.SS, b.LS, b.INFO, b.REC, b.REC1 = p + o[0], p + o[1], p + o[5], p + o[7], p + o[8]
+        b.LI, b.PS = cast("int64_t *", p + o[2]), cast("ms_plant_state *", p + o[3])
+        b.MS, b.RES = cast("ms_metrics_state *", p + o[4]), cast("ms_metrics_result *", p + o[6])
         b.seed = int(seed)
         lib.ms_loop_run(b, 0, self.B)
         return np.ndarray((), self.dtype, blk)
