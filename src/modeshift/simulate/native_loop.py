@@ -214,11 +214,16 @@ class RunPlan:
             a["REC"].fill(np.nan)
             a["REC1"].fill(np.nan)
         # the struct's constant fields, every array checked as run_native checks them (those of the block too)
-        self._template, self._keep = _batch(kinds, SP, a["SS"], LP, a["LS"], a["LI"], PP, a["PS"], DRV, 0, N, Ts,
-                                            energies, record, post, post_x, sos, a["REC"], a["REC1"], a["MS"],
-                                            a["INFO"], a["RES"], None)
-        init.flags.writeable = False
-        self._init = init
+        self._template, _ = _batch(kinds, SP, a["SS"], LP, a["LS"], a["LI"], PP, a["PS"], DRV, 0, N, Ts, energies,
+                                   record, post, post_x, sos, a["REC"], a["REC1"], a["MS"], a["INFO"], a["RES"], None)
+        for f in self.FIELDS:  # pointed into each run's own block; the constants' arrays kept alive here
+            setattr(self._template, f, ffi.NULL)
+        self._constants = (SP, LP, PP, DRV, sos)
+        # kept: the start of every array but the recorded rows (whose size grows with the horizon: filled anew)
+        self._head = self.dtype.fields["REC"][1] // 8
+        self._init = init.view(_F8)[:self._head].copy()
+        self._init.flags.writeable = False
+        self._tail = np.nan if record else 0.0
 
     def run(self, seed: int) -> np.ndarray:
         """Run every scenario from the planned start; the run's arrays, a 0-d record of :attr:`dtype`.
@@ -233,9 +238,12 @@ class RunPlan:
         ndarray
             Its fields (:data:`FIELDS`) the arrays :func:`run_native` leaves its results in.
         """
-        blk = self._init.copy()
+        blk = np.empty(self.dtype.itemsize // 8)  # the block in doubles (every field on an 8-byte boundary)
+        h = self._head
+        blk[:h] = self._init
+        blk[h:] = self._tail  # the recorded rows (REC, REC1: the block's last fields)
         b = ffi.new("ms_loop_batch *", self._template[0])
-        p = ffi.from_buffer("double[]", blk)  # the block in doubles (every field on an 8-byte boundary)
+        p = ffi.from_buffer("double[]", blk)
         cast = ffi.cast
         o = self._offsets
         b.SS, b.LS, b.INFO, b.REC, b.REC1 = p + o[0], p + o[1], p + o[5], p + o[7], p + o[8]
