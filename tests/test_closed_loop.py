@@ -88,6 +88,33 @@ def test_a_scenario_does_not_depend_on_its_batch():
             np.testing.assert_array_equal(alone.metrics[k][0], both.metrics[k][j])
 
 
+@pytest.mark.parametrize("name", ["paper-mpc", "baseline", "offset-free-mpc"])
+def test_a_planned_run_is_the_run_of_its_strategy_bit_for_bit(name):
+    """A small batch of a kept design runs from its planned block (``native_loop.RunPlan``): every recorded row,
+    energy, metric and status is that of the same strategy passed in (run from its own arrays), run after run,
+    and two runs' results share no memory."""
+    sc = modeshift.load_scenario("paper-2014").replace({"sensors.noise_std_rad_s": 0.5})  # the seed shows
+    b = ScenarioBatch.broadcast(sc, {"vehicle.mass_kg": np.array([1.0, 1.15]) * sc.vehicle.mass_kg})[0]
+    for energies, seed in ((False, None), (True, 7)):
+        runs = [simulate_batch(b, name, energies=energies, seed=seed) for _ in range(2)]
+        ref = simulate_batch(b, strategy=make_strategy(name, b), energies=energies, seed=seed)
+        for r in runs:
+            assert r.status == ref.status
+            np.testing.assert_array_equal(r._rec, ref._rec)
+            np.testing.assert_array_equal(r._rec1, ref._rec1)
+            for k in METRIC_KEYS:
+                np.testing.assert_array_equal(r.metrics[k], ref.metrics[k], err_msg=k)
+            for k in ref.extended:
+                np.testing.assert_array_equal(r.extended[k], ref.extended[k], err_msg=k)
+        assert not np.shares_memory(runs[0]._rec, runs[1]._rec)
+        runs[0]._rec[:] = 0.0  # a result written to leaves the next run's start as it was
+        np.testing.assert_array_equal(simulate_batch(b, name, energies=energies, seed=seed)._rec, ref._rec)
+    m, ref_m = simulate_metrics(b, name), simulate_metrics(b, strategy=make_strategy(name, b))
+    assert m.status == ref_m.status
+    for k in METRIC_KEYS:
+        np.testing.assert_array_equal(m.metrics[k], ref_m.metrics[k], err_msg=k)
+
+
 def test_parallel_and_serial_loops_agree():
     """A batch large enough to be spread over the cores gives what one core gives."""
     import sys
