@@ -219,7 +219,7 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
     rows = -(-B // len(parts))  # scenarios the loop's table holds at once: the largest chunk
     pre = None if strategy is None and len(parts) > 1 else prepared(batch, controller if strategy is None else None)
     post, post_x = 5 * Ts, COMFORT_POST_LOCK_S
-    if (strategy is None and len(parts) == 1 and pre.template is not None and _store_free(compact, B)
+    if (strategy is None and len(parts) == 1 and pre.template is not None and _small_dense(compact, B)
             and not _python_solver(pre.template.law)):
         # a small batch of a kept design: its run planned once for these values (one block, one struct)
         out = pre.plan(energies, record, post, post_x).run(seed_)
@@ -298,7 +298,7 @@ def _python_solver(law: Any) -> bool:
     return isinstance(law, ConstrainedMPCLaw) and law.solver_name != NATIVE_SOLVER
 
 
-def _store_free(compact: bool, B: int) -> bool:
+def _small_dense(compact: bool, B: int) -> bool:
     """Whether a run keeps its table as the loop writes it, on one thread (a small batch)."""
     return not compact and B < PARALLEL_MIN_BATCH
 

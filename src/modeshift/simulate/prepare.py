@@ -91,7 +91,6 @@ class Prepared:
         s.reset()  # memory rows of its own (state, work, the law's): nothing written is shared
         return s
 
-
     def plan(self, energies: bool, record: bool, post: float, post_x: float) -> RunPlan:
         """The template's run of this batch, planned once (:class:`~.native_loop.RunPlan`).
 
