@@ -11,6 +11,7 @@ built-in strategy's batch end to end, a strategy written in Python sample by sam
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -127,14 +128,20 @@ def _check_run(batch: Any, controller: Any, strategy: Any, seed: Any) -> int | N
     return seed
 
 
+@functools.cache
+def _memory_checks() -> Any:
+    """The module that says how much memory the machine has (imported on first use)."""
+    from ..cycle import checks
+
+    return checks
+
+
 def _check_memory(B: int, N: int, n_signals: int) -> None:
     """Refuse, before allocating, a batch whose kept samples (and their table) need more than half the memory."""
-    from ..cycle.checks import physical_memory_bytes
-
     # the samples and the trajectory table made of them; a compact store's worst case (every predicted sample
     # missed: an index and a value each) is as large
     need = 2 * 8 * B * n_signals * (N + 1)
-    have = physical_memory_bytes()
+    have = _memory_checks().physical_memory_bytes()
     if have and need > have // 2:
         raise InputError(f"batch: {B:,} scenarios x {N:,} samples x {n_signals} signals kept need "
                          f"{need / 2**30:.1f} GiB, this machine has {have / 2**30:.1f} GiB; allowed: at most half of "
@@ -147,6 +154,17 @@ _RES_COLUMN = {k: i for i, k in enumerate(MS.RESULT_DTYPE.names)}
 _RES_FLOAT_COLUMNS = MS.RESULT_DTYPE.itemsize == 8 * len(_RES_COLUMN) and all(
     MS.RESULT_DTYPE.fields[k][:2] == (np.dtype(np.float64), 8 * i) for k, i in _RES_COLUMN.items())
 """The record is its metrics as consecutive float64 (it is read as a ``(B, metrics)`` table)."""
+_METRIC_ROWS = tuple((k, _RES_COLUMN[k]) for k in METRIC_KEYS)
+_EXTENDED_ROWS = tuple((k, _RES_COLUMN[k]) for k in EXTENDED_KEYS if k in _RES_COLUMN)
+"""Each metric and extended metric of the record with its column."""
+
+
+@functools.lru_cache(maxsize=32)
+def _sample_times(N: int, Ts: float) -> np.ndarray:
+    """``arange(N) Ts``, the sample start times (read-only: a result takes a copy)."""
+    t = np.arange(N) * Ts
+    t.flags.writeable = False
+    return t
 
 
 def _nan(shape: tuple[int, ...]) -> np.ndarray:
@@ -200,6 +218,16 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
     parts = _chunks(B, CHUNK_SCENARIOS) if compact and native else [(0, B)]
     rows = -(-B // len(parts))  # scenarios the loop's table holds at once: the largest chunk
     pre = None if strategy is None and len(parts) > 1 else prepared(batch, controller if strategy is None else None)
+    post, post_x = 5 * Ts, COMFORT_POST_LOCK_S
+    if (strategy is None and len(parts) == 1 and pre.template is not None and _small_dense(compact, B)
+            and not _python_solver(pre.template.law)):
+        # a small batch of a kept design: its run planned once for these values (one block, one struct)
+        out = pre.plan(energies, record, post, post_x).run(seed_)
+        t = pre.template
+        cnt = getattr(t.law, "counters", None)
+        counters = {} if cnt is None else {k: np.concatenate([v]) for k, v in cnt(out["LS"]).items()}
+        return _outcome(t.name, DenseStore(out["REC"], out["REC1"]) if record else None, out["INFO"], out["RES"],
+                        counters, B, Ts, N)
     REC = _nan((rows, nrec, N)) if record else np.zeros((1, nrec, 1))
     REC1 = _nan((rows, loop.N_REC1, N + 1)) if record else np.zeros((1, loop.N_REC1, 1))
     store = CompactStore(B, N, nrec, Ts, precision) if compact else None
@@ -209,7 +237,6 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
     scratch = (PS, MSt, REC, REC1)
     INFO = np.zeros((B, loop.N_INFO))
     RES = np.zeros(B, MS.RESULT_DTYPE)
-    post, post_x = 5 * Ts, COMFORT_POST_LOCK_S
     counters: dict[str, np.ndarray] = {}
     with PythonCallbacks() as calls:
         if native:
@@ -222,7 +249,7 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
                 pre_c, strat = _chunk_design(batch, controller, j0, j1) if own else (pre, shared)
                 name = strat.name
                 law = strat.law
-                python_solver = isinstance(law, ConstrainedMPCLaw) and law.solver_name != NATIVE_SOLVER
+                python_solver = _python_solver(law)
                 if python_solver and (own or j0 == 0):
                     for j in range(strat.law_int.shape[0]):
                         strat.law_int[j, 0] = calls.add(law.python_solver(j))
@@ -263,10 +290,26 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
         REC = REC1 = None  # the scratch table freed before the results are read
     elif record:
         store = DenseStore(REC, REC1)
+    return _outcome(name, store, INFO, RES, counters, B, Ts, N)
+
+
+def _python_solver(law: Any) -> bool:
+    """Whether the law's QP is solved in Python (called back from the C loop, on the caller's thread)."""
+    return isinstance(law, ConstrainedMPCLaw) and law.solver_name != NATIVE_SOLVER
+
+
+def _small_dense(compact: bool, B: int) -> bool:
+    """Whether a run keeps its table as the loop writes it, on one thread (a small batch)."""
+    return not compact and B < PARALLEL_MIN_BATCH
+
+
+def _outcome(name: str, store: DenseStore | CompactStore | None, INFO: np.ndarray, RES: np.ndarray,
+             counters: dict[str, np.ndarray], B: int, Ts: float, N: int) -> tuple:
+    """What :func:`_run` returns, from the run's info and result rows (``_run``'s tuple)."""
     if _RES_FLOAT_COLUMNS:  # every metric a row of one (metrics, B) copy, not one copy per field
         cols = RES.view(np.float64).reshape(B, len(_RES_COLUMN)).T.copy()
-        metrics = {k: cols[_RES_COLUMN[k]] for k in METRIC_KEYS}
-        ext = {k: cols[_RES_COLUMN[k]] for k in EXTENDED_KEYS if k in _RES_COLUMN}
+        metrics = {k: cols[i] for k, i in _METRIC_ROWS}
+        ext = {k: cols[i] for k, i in _EXTENDED_ROWS}
     else:
         metrics = {k: RES[k].copy() for k in METRIC_KEYS}
         ext = {k: RES[k].copy() for k in EXTENDED_KEYS if k in RES.dtype.names}
@@ -279,7 +322,7 @@ def _run(batch: ScenarioBatch, controller: str, strategy: Any, record: bool, ene
     codes = INFO[:, loop.I_STATUS].astype(np.int64).tolist()  # Python ints at once, not one numpy scalar each
     status = [names[c] for c in codes]
     if B < PARALLEL_MIN_BATCH:  # a few scenarios: their statuses compared in Python, not through an array
-        failed = [j for j, c in enumerate(INFO[:, loop.I_STATUS].tolist()) if c >= loop.ST_BAD_COMMAND]
+        failed = [j for j, c in enumerate(codes) if c >= loop.ST_BAD_COMMAND]
     else:
         failed = np.flatnonzero(INFO[:, loop.I_STATUS] >= loop.ST_BAD_COMMAND).tolist()
     for j in failed:
@@ -339,7 +382,7 @@ def simulate_batch(batch: ScenarioBatch, controller: str = "paper-mpc", strategy
                          f"{', '.join(map(repr, PRECISIONS))}", field="trajectory_precision")
     name, store, metrics, ext, status, fail_t, (Ts, N) = _run(batch, controller, strategy, True, bool(energies),
                                                                seed, trajectory_precision)
-    return BatchResult(name, np.arange(N) * Ts, store, None, metrics, ext, status, fail_t, {"Ts": Ts})
+    return BatchResult(name, _sample_times(N, Ts).copy(), store, None, metrics, ext, status, fail_t, {"Ts": Ts})
 
 
 def simulate_metrics(batch: ScenarioBatch, controller: str = "paper-mpc", strategy: Any = None, *,

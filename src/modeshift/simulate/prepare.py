@@ -18,7 +18,7 @@ from __future__ import annotations
 import copy
 import threading
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -29,6 +29,7 @@ from ..plant import layout as PL
 from ..scenario import ScenarioBatch
 from ..scenario.limits import physical_limits
 from . import loop
+from .native_loop import RunPlan
 
 __all__ = ["Prepared", "prepared", "clear_cache", "CACHE_MAX_BATCH", "CACHE_ENTRIES"]
 
@@ -67,6 +68,8 @@ class Prepared:
     DRV: np.ndarray
     sos: np.ndarray
     template: Strategy | None
+    plans: dict = field(default_factory=dict, compare=False, repr=False)
+    """The template's runs planned so far (:meth:`plan`)."""
 
     def strategy(self, controller: str, batch: ScenarioBatch) -> Strategy:
         """A strategy for one run: a copy of the template with fresh memory rows, or one built now.
@@ -88,6 +91,32 @@ class Prepared:
         s.reset()  # memory rows of its own (state, work, the law's): nothing written is shared
         return s
 
+    def plan(self, energies: bool, record: bool, post: float, post_x: float) -> RunPlan:
+        """The template's run of this batch, planned once (:class:`~.native_loop.RunPlan`).
+
+        Parameters
+        ----------
+        energies, record : bool
+            Book the energies; keep the trajectories.
+        post, post_x : float
+            The comfort window after lock-up and its extension, s.
+
+        Returns
+        -------
+        RunPlan
+        """
+        key = (energies, record, post, post_x)
+        p = self.plans.get(key)
+        if p is None:
+            t = self.template
+            if t is None:
+                raise RuntimeError("closed loop: no designed strategy to plan a run of")
+            # the template's rows are those of a strategy just reset (Strategy.reset, run by its constructor)
+            p = RunPlan(t.kinds, t.params, t.law.params, t.state, t.law_state, t.law_int, self.PP, self.DRV,
+                        self.sos, self.N, self.Ts, energies, record, post, post_x)
+            self.plans[key] = p
+        return p
+
 
 def _copy(obj: Strategy) -> Strategy:
     """``copy.copy(obj)``: for a class that copies as a plain object does, its attributes into a new instance
@@ -108,9 +137,28 @@ def _frozen(a: np.ndarray, keep: bool = True) -> np.ndarray:
     return a
 
 
+_NAMES_KEPT = 8
+"""How many orders of value names :func:`_key` numbers (the others are keyed by their tuple)."""
+_names_seen: list[tuple[str, ...]] = []
+
+
+def _names_code(names: tuple[str, ...]) -> int | tuple[str, ...]:
+    """The number of a tuple of value names among those seen (a tuple hashes anew each time, a number does not;
+    equal tuples of the same strings compare at once), or the tuple itself once :data:`_NAMES_KEPT` are."""
+    for i, seen in enumerate(_names_seen):
+        if seen == names:
+            return i
+    with _lock:
+        if len(_names_seen) < _NAMES_KEPT:
+            if names not in _names_seen:
+                _names_seen.append(names)
+            return _names_seen.index(names)
+    return names
+
+
 def _key(batch: ScenarioBatch, controller: str | None) -> tuple:
-    v = batch.values
-    return (controller, batch.size, tuple(v), batch._content(), tuple(batch.structural.items()))
+    return (controller, batch.size, _names_code(tuple(batch.values)), batch._content(),
+            tuple(batch.structural.items()))
 
 
 def _build(batch: ScenarioBatch, controller: str | None, keep: bool) -> Prepared:
