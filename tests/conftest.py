@@ -202,6 +202,24 @@ def recorder():
     return record
 
 
+def energy_balance_of(sc: Scenario, br: BatchResult, j: int = 0) -> tuple[float, float]:
+    """``(work, stored_and_lost)`` of scenario ``j`` of a run with ``energies=True``, J: the work of motor, engine
+    and ISG (positive when the machine drives the driveline), and the change of kinetic energy (the motor side with
+    the vehicle's reflected inertia, the engine side) plus the viscous, road and clutch-friction losses (positive);
+    equal when the balance closes."""
+    wm, we = br.omega_m_rad_s[:, j], br.omega_e_rad_s[:, j]
+    ke = 0.5 * sc.derived["J_m_eq_kg_m2"] * wm**2 + 0.5 * sc.engine.J_e_kg_m2 * we**2
+    work = br.E_motor_J[:, j].sum() + br.E_engine_J[:, j].sum() + br.E_isg_J[:, j].sum()
+    losses = br.E_viscous_J[:, j].sum() + br.E_road_J[:, j].sum() + br.W_fric_J[:, j].sum()
+    return float(work), float(ke[-1] - ke[0] + losses)
+
+
+@pytest.fixture(scope="session")
+def energy_balance():
+    """The :func:`energy_balance_of` helper, for the strategies' energy-balance tests."""
+    return energy_balance_of
+
+
 @pytest.fixture(scope="session")
 def reproduced(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     """``modeshift reproduce --out DIR --format json`` run once: ``(DIR, stdout)`` (tests/test_report.py checks the

@@ -170,7 +170,7 @@ def test_robust_compensator_rejects_a_constant_load_step(paper):
 
 @pytest.mark.parametrize("scenario", ["paper-2014", "realistic"])
 @pytest.mark.parametrize("arm", [True, False])
-def test_locks_up_with_the_armed_hand_over_on_and_off(scenario, arm):
+def test_locks_up_with_the_armed_hand_over_on_and_off(scenario, arm, energy_balance):
     sc = modeshift.load_scenario(scenario, {"supervisor.arm_lockup": arm})
     br = simulate_batch(ScenarioBatch.from_scenarios([sc]), NAME, energies=True)
     mt = {k: float(v[0]) for k, v in br.metrics.items()}
@@ -183,13 +183,9 @@ def test_locks_up_with_the_armed_hand_over_on_and_off(scenario, arm):
     if scenario == "paper-2014":
         assert mt["max_abs_jerk_m_s3"] < 10.0
         # energy: work of motor and engine = kinetic energy + viscous, road and friction losses, within 0.5 %
-        d = sc.derived
-        wm, we = br.omega_m_rad_s[:, 0], br.omega_e_rad_s[:, 0]
-        ke = 0.5 * d["J_m_eq_kg_m2"] * wm**2 + 0.5 * sc.engine.J_e_kg_m2 * we**2
-        work = br.E_motor_J[:, 0].sum() + br.E_engine_J[:, 0].sum() + br.E_isg_J[:, 0].sum()
-        losses = br.E_viscous_J[:, 0].sum() + br.E_road_J[:, 0].sum() + br.W_fric_J[:, 0].sum()
+        work, stored_and_lost = energy_balance(sc, br)
         assert work > 100.0
-        assert abs(work - (ke[-1] - ke[0] + losses)) <= 0.005 * work
+        assert abs(work - stored_and_lost) <= 0.005 * work
 
 
 def test_strategy_is_registered_with_its_gains():

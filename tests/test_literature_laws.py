@@ -276,7 +276,7 @@ def paper_runs(paper):
 
 
 @pytest.mark.parametrize("name", LITERATURE_STRATEGIES)
-def test_closed_loop_on_paper_2014(paper, paper_runs, name):
+def test_closed_loop_on_paper_2014(paper, paper_runs, name, energy_balance):
     br = paper_runs[name]
     mt = {k: float(v[0]) for k, v in br.metrics.items()}
     ex = {k: float(v[0]) for k, v in br.extended.items()}
@@ -288,13 +288,9 @@ def test_closed_loop_on_paper_2014(paper, paper_runs, name):
     # locked after the lock-up: the engine runs with the motor to the end
     assert np.all(br.omega_m_rad_s[-5:, 0] == br.omega_e_rad_s[-5:, 0])
     # energy: work of motor and engine = kinetic energy + viscous, road and friction losses, within 0.5 %
-    d = paper.derived
-    wm, we = br.omega_m_rad_s[:, 0], br.omega_e_rad_s[:, 0]
-    ke = 0.5 * d["J_m_eq_kg_m2"] * wm**2 + 0.5 * paper.engine.J_e_kg_m2 * we**2
-    work = br.E_motor_J[:, 0].sum() + br.E_engine_J[:, 0].sum() + br.E_isg_J[:, 0].sum()
-    losses = br.E_viscous_J[:, 0].sum() + br.E_road_J[:, 0].sum() + br.W_fric_J[:, 0].sum()
+    work, stored_and_lost = energy_balance(paper, br)
     assert work > 100.0
-    assert abs(work - (ke[-1] - ke[0] + losses)) <= 0.005 * work
+    assert abs(work - stored_and_lost) <= 0.005 * work
     for k, v in PINNED[name].items():
         assert mt[k] == pytest.approx(v, rel=PIN_RTOL), k
 

@@ -61,17 +61,13 @@ def test_locks_up_with_the_hand_over_armed_or_not(scenario, arm, sets):
 
 
 @pytest.mark.parametrize("sets", [{}, DYNAMIC, CRANKING], ids=["soft", "dynamic", "cranking"])
-def test_energy_balance_closes(sets):
+def test_energy_balance_closes(sets, energy_balance):
     """Work of motor, engine and ISG = kinetic energy + viscous, road and friction losses, within 0.5 %."""
     sc, br = _run("paper-2014", sets, energies=True)
     assert br.status[0] == "ok"
-    d = sc.derived
-    wm, we = br.omega_m_rad_s[:, 0], br.omega_e_rad_s[:, 0]
-    ke = 0.5 * d["J_m_eq_kg_m2"] * wm**2 + 0.5 * sc.engine.J_e_kg_m2 * we**2
-    work = br.E_motor_J[:, 0].sum() + br.E_engine_J[:, 0].sum() + br.E_isg_J[:, 0].sum()
-    losses = br.E_viscous_J[:, 0].sum() + br.E_road_J[:, 0].sum() + br.W_fric_J[:, 0].sum()
+    work, stored_and_lost = energy_balance(sc, br)
     assert work > 100.0
-    assert abs(work - (ke[-1] - ke[0] + losses)) <= 0.005 * work
+    assert abs(work - stored_and_lost) <= 0.005 * work
 
 
 def _ramp_steps(T_c_cmd, mask):

@@ -173,7 +173,7 @@ def test_rate_zero_is_the_fixed_gain_bit_for_bit(name):
 
 # ---- (d) robustness ---------------------------------------------------------------------------------------
 
-def test_the_adaptation_rescues_a_gain_too_small_and_energy_still_balances():
+def test_the_adaptation_rescues_a_gain_too_small_and_energy_still_balances(energy_balance):
     sc = modeshift.load_scenario("paper-2014", {"smc.reaching_rate_rad_s2": 30.0})
     fixed = simulate_batch(ScenarioBatch.from_scenarios([sc]), "smc")
     assert fixed.status[0] == "no_lockup"  # 30 rad/s^2 cannot close the slip within the run
@@ -182,13 +182,9 @@ def test_the_adaptation_rescues_a_gain_too_small_and_energy_still_balances():
     mt = {k: float(v[0]) for k, v in br.metrics.items()}
     assert br.status[0] == "ok" and math.isfinite(mt["lock_time_s"])
     assert float(br.extended["clutch_against_slip"][0]) == 0.0
-    d = ad.derived
-    wm, we = br.omega_m_rad_s[:, 0], br.omega_e_rad_s[:, 0]
-    ke = 0.5 * d["J_m_eq_kg_m2"] * wm**2 + 0.5 * ad.engine.J_e_kg_m2 * we**2
-    work = br.E_motor_J[:, 0].sum() + br.E_engine_J[:, 0].sum() + br.E_isg_J[:, 0].sum()
-    losses = br.E_viscous_J[:, 0].sum() + br.E_road_J[:, 0].sum() + br.W_fric_J[:, 0].sum()
+    work, stored_and_lost = energy_balance(ad, br)
     assert work > 100.0
-    assert abs(work - (ke[-1] - ke[0] + losses)) <= 0.005 * work
+    assert abs(work - stored_and_lost) <= 0.005 * work
 
 
 def test_on_bench_v2_the_adaptation_shortens_the_worst_slip_over_parameter_errors():

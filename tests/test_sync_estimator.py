@@ -146,16 +146,12 @@ def test_default_runs_are_bit_identical_to_an_explicit_zero():
         np.testing.assert_array_equal(getattr(off, name), getattr(zero, name), err_msg=name)
 
 
-def test_on_it_locks_up_and_the_energy_balance_closes():
+def test_on_it_locks_up_and_the_energy_balance_closes(energy_balance):
     sc, br = _run({"sync.torque_observer_rad_s": W_O}, energies=True)
     assert br.status[0] == "ok" and math.isfinite(float(br.metrics["lock_time_s"][0]))
     assert float(br.extended["clutch_against_slip"][0]) == 0.0
-    d = sc.derived
-    wm, we = br.omega_m_rad_s[:, 0], br.omega_e_rad_s[:, 0]
-    ke = 0.5 * d["J_m_eq_kg_m2"] * wm**2 + 0.5 * sc.engine.J_e_kg_m2 * we**2
-    work = br.E_motor_J[:, 0].sum() + br.E_engine_J[:, 0].sum() + br.E_isg_J[:, 0].sum()
-    losses = br.E_viscous_J[:, 0].sum() + br.E_road_J[:, 0].sum() + br.W_fric_J[:, 0].sum()
-    assert work > 100.0 and abs(work - (ke[-1] - ke[0] + losses)) <= 0.005 * work
+    work, stored_and_lost = energy_balance(sc, br)
+    assert work > 100.0 and abs(work - stored_and_lost) <= 0.005 * work
 
 
 def test_with_a_touch_point_error_the_wheels_follow_the_demand_closer():

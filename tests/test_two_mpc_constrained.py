@@ -186,18 +186,14 @@ def test_with_bounds_active_the_laws_commands_keep_them_at_every_sample(recordin
 
 
 @pytest.mark.parametrize("scenario", ["paper-2014", "realistic"])
-def test_the_energy_balance_closes(scenario):
+def test_the_energy_balance_closes(scenario, energy_balance):
     """Work of motor, engine and ISG = kinetic energy + viscous, road and friction losses, within 0.5 %
     (tests/test_energy.py); on realistic the bounds act, so the run is not two-mpc-estimated's."""
     sc = modeshift.load_scenario(scenario)
     br = simulate_batch(ScenarioBatch.from_scenarios([sc]), "two-mpc-constrained", energies=True)
     assert br.status[0] == "ok"
-    d = sc.derived
-    wm, we = br.omega_m_rad_s[:, 0], br.omega_e_rad_s[:, 0]
-    ke = 0.5 * d["J_m_eq_kg_m2"] * wm**2 + 0.5 * sc.engine.J_e_kg_m2 * we**2
-    work = br.E_motor_J[:, 0].sum() + br.E_engine_J[:, 0].sum() + br.E_isg_J[:, 0].sum()
-    losses = br.E_viscous_J[:, 0].sum() + br.E_road_J[:, 0].sum() + br.W_fric_J[:, 0].sum()
-    assert work > 100.0 and abs(work - (ke[-1] - ke[0] + losses)) <= 0.005 * work
+    work, stored_and_lost = energy_balance(sc, br)
+    assert work > 100.0 and abs(work - stored_and_lost) <= 0.005 * work
 
 
 @pytest.mark.parametrize("sets", [{}, {"twompc.r_engine": 16.6832, "twompc.r_motor": 348684000.0,
