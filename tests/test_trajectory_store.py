@@ -166,23 +166,12 @@ def test_float32_is_an_option_that_rounds_each_value_and_keeps_the_rest():
     assert not np.array_equal(f["omega_m_rad_s"], g["omega_m_rad_s"])  # really rounded
 
 
-class _Wrapped:
-    """A compiled strategy behind a plain Python object (stepped sample by sample from Python)."""
-
-    def __init__(self, inner):
-        self.inner = inner
-
-    def reset(self, seed=None):
-        self.inner.reset(seed)
-
-    def step(self, meas):
-        return self.inner.step(meas)
-
-
-def test_float32_of_a_strategy_written_in_python_is_that_of_the_compiled_one():
+def test_float32_of_a_strategy_written_in_python_is_that_of_the_compiled_one(recording_strategy):
+    # recording_strategy: the compiled strategy behind a plain Python object (stepped sample by sample from Python)
     b = _batch("paper-2014", 3)
     compiled = simulate_batch(b, "paper-mpc", trajectory_precision="float32")
-    python = simulate_batch(b, strategy=_Wrapped(make_strategy("paper-mpc", b)), trajectory_precision="float32")
+    wrapped = recording_strategy(make_strategy("paper-mpc", b))
+    python = simulate_batch(b, strategy=wrapped, trajectory_precision="float32")
     assert _bits_equal(python._rec, compiled._rec) and _bits_equal(python._rec1, compiled._rec1)
 
 
