@@ -20,12 +20,21 @@ CORE_SOURCES := setup.py $(wildcard src/modeshift/csrc/*.py src/modeshift/csrc/*
 
 $(STAMP): $(BIN)/python pyproject.toml $(CORE_SOURCES)
 	@echo "== installing modeshift and its dependencies into $(VENV), compiling its C core (the first run takes a while: see docs/testing.md)"
-	$(BIN)/python -m pip install -e ".[test,cycles]"
+	$(BIN)/python -m pip install --no-compile -e ".[test,cycles]"
 	@echo "== the WLTC tables of wltp, without its old jsonschema pin (docs/cycles.md)"
-	$(BIN)/python -m pip install --no-deps "wltp==0.1.2a0"
+	$(BIN)/python -m pip install --no-compile --no-deps "wltp==0.1.2a0"
 	@touch $(STAMP)
 
-run: $(STAMP)
+# make run leaves the environment as pip's default install does, every module's bytecode compiled, so that the
+# first command after it starts as fast as the next (make test does not need it: see the test rule)
+COMPILED := $(VENV)/.compiled
+
+$(COMPILED): $(STAMP)
+	@echo "== compiling the bytecode of the installed packages"
+	$(BIN)/python -m compileall -q -j 0 $(VENV)/lib > /dev/null || echo "== (a few files did not compile: Python compiles what it imports)"
+	@touch $(COMPILED)
+
+run: $(COMPILED)
 	@echo "== Table 1: the paper beside modeshift"
 	$(BIN)/modeshift compare
 	@echo "== one transition with the paper's baseline, then with the paper's MPC"
@@ -40,9 +49,11 @@ run: $(STAMP)
 	@echo "    . $(VENV)/bin/activate"
 	@echo "then e.g. 'modeshift --help'; or call it by its path: $(VENV)/bin/modeshift --help"
 
-# two test processes (pytest-xdist), each module's tests in one of them in order (its fixtures made once)
+# two test processes (pytest-xdist), each module's tests in one of them in order (its fixtures made once); Python
+# writes the bytecode of what it imports (PYTHONDONTWRITEBYTECODE cleared), as on a user's machine, since the
+# install leaves it to the first import (--no-compile: most of the dependencies' modules are never imported)
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2 --dist loadscope
+	PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -q -n 2 --dist loadscope
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

@@ -50,6 +50,26 @@ def _command_built_once():
 _command_built_once()
 
 
+# --- one object cache for the whole run ----------------------------------------------------------------------------
+
+@pytest.fixture(scope="session", autouse=True)
+def object_cache(tmp_path_factory):
+    """The tests build a generated controller or an FMU about 200 times, most holding OSQP's generated solver (15
+    files that take 1.5 s to compile): every build of the run, in either test process and in the command lines they
+    start, shares one object cache (:mod:`modeshift.export.objcache`) in the run's temporary folder, so that a file
+    is compiled once per distinct preprocessed text.  A run started with ``MODESHIFT_OBJECT_CACHE`` set keeps it."""
+    from modeshift.export.objcache import CACHE_ENV
+
+    if os.environ.get(CACHE_ENV):
+        yield Path(os.environ[CACHE_ENV])
+        return
+    base = tmp_path_factory.getbasetemp()
+    folder = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "object-cache"
+    os.environ[CACHE_ENV] = str(folder)
+    yield folder
+    os.environ.pop(CACHE_ENV, None)
+
+
 # --- make test's two processes (pytest -n 2 --dist loadscope) -------------------------------------------------------
 
 LONGEST_FIRST = (

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..signals import Command, Measurement
 from .codegen import CFLAGS, ControllerCode
+from .objcache import compile_object
 
 __all__ = ["find_compiler", "build_objects", "build_shared", "CController", "platform_suffix"]
 
@@ -59,6 +60,11 @@ def build_objects(code: ControllerCode, folder: Path, cc: str | None = None, ext
     pic : bool
         Position-independent code (for a shared library).
 
+    Notes
+    -----
+    With ``MODESHIFT_OBJECT_CACHE`` set, an object whose compile is identical to an earlier one is copied from
+    that folder instead (:mod:`modeshift.export.objcache`).
+
     Raises
     ------
     RuntimeError
@@ -68,15 +74,14 @@ def build_objects(code: ControllerCode, folder: Path, cc: str | None = None, ext
     if cc is None:
         raise RuntimeError("no C compiler found (set CC, or install cc/gcc)")
     folder = Path(folder)
-    inc = [f"-I{folder / d}" for d in code.include_dirs]
+    inc = [str(folder / d) for d in code.include_dirs]
     objs = []
     for src in code.sources:
         flags = (["-std=c99", "-O2", "-w"] if src.startswith("osqp/") else list(CFLAGS)) + (extra_flags or [])
         if pic:
             flags.append("-fPIC")
         obj = folder / (src[:-2].replace("/", "_") + ".o")
-        res = subprocess.run([cc, *flags, *inc, "-c", str(folder / src), "-o", str(obj)], capture_output=True,
-                             text=True)
+        res = compile_object(cc, flags, inc, folder / src, obj, root=folder)
         if res.returncode != 0:
             raise RuntimeError(f"{cc} failed on {src}:\n{res.stderr}")
         objs.append(obj)

@@ -53,6 +53,7 @@ from .cbuild import find_compiler, platform_suffix
 from .codegen import CFLAGS, ControllerCode, generate_controller
 from .csafe import c_identifier, c_real, comment_text, xml_text
 from .csource import fmu_source
+from .objcache import compile_object
 
 __all__ = ["FmuBuild", "BuildError", "build_fmu", "fmi_headers", "fmi_platform", "model_description"]
 
@@ -287,8 +288,8 @@ def build_fmu(scenario: Scenario, controller: str, out: Path, ctype: str = "doub
         for name in c_files:
             flags = [*CFLAGS] if name in ours else ["-std=c99", "-O2", "-w"]  # OSQP's code: third-party flags
             obj = Path(tmp) / (name[:-2] + ".o")
-            _run([cc, *flags, "-fPIC", f"-I{src}", f"-I{fmi_headers()}", "-c", str(src / name), "-o", str(obj)],
-                 f"{Path(cc).name} failed on {name}")
+            _compile(cc, [*flags, "-fPIC"], [str(src), str(fmi_headers())], src / name, obj, Path(tmp),
+                     f"{Path(cc).name} failed on {name}")
             objs.append(obj)
         bindir = root / "binaries" / fmi_platform()
         bindir.mkdir(parents=True)
@@ -317,11 +318,23 @@ class BuildError(RuntimeError):
         return str(self).splitlines()[0] if str(self) else "the FMU's build failed"
 
 
+def _compile(cc: str, flags: list[str], includes: list[str], src: Path, obj: Path, root: Path, what: str) -> None:
+    try:
+        res = compile_object(cc, flags, includes, src, obj, root=root)
+    except OSError as exc:
+        raise BuildError(f"{what}: {exc.strerror or exc}") from None
+    _check(res, what)
+
+
 def _run(cmd: list[str], what: str) -> None:
     try:
         res = subprocess.run(cmd, capture_output=True, text=True)
     except OSError as exc:
         raise BuildError(f"{what}: {exc.strerror or exc}") from None
+    _check(res, what)
+
+
+def _check(res, what: str) -> None:
     if res.returncode != 0:
         first = next((ln.strip() for ln in res.stderr.splitlines() if ln.strip()), "no message")
         raise BuildError(f"{what} (exit status {res.returncode}): {first}\n{res.stderr}")
