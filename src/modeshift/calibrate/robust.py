@@ -19,14 +19,12 @@ So a tuning uses at most ``budget`` evaluations (:attr:`RobustResult.evaluations
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from scipy.optimize import minimize
-from scipy.stats import qmc
 
 from ..bench.cost import CostValue
 from ..bench.cost_v2 import WEIGHTS, MeanCost, case_cost_v2, check_v2_case, mean_cost
@@ -35,7 +33,18 @@ from ..scenario import ScenarioBatch, ScenarioError, load_scenario
 from ..simulate import simulate_metrics
 from .fit import CalibrationError
 from .free import FreeParameter
-from .tuning import TUNED_DIGITS, _to_x, _to_z, check_tunable, free_rows, search_scale, tunable_free
+from .tuning import (
+    _initial_simplex,
+    _refine_starts,
+    _rounded_tuned,
+    _start_batch,
+    _to_x,
+    _TunedValues,
+    check_tunable,
+    free_rows,
+    search_scale,
+    tunable_free,
+)
 from .tuning import bound_flags as _bound_flags
 
 __all__ = ["BOUND_TOL", "RobustSettings", "ROBUST_TUNING", "RobustResult", "TrainingSet", "robust_tune", "bound_flags"]
@@ -150,7 +159,7 @@ def bound_flags(free: Sequence[FreeParameter], scales: Sequence[str], x: np.ndar
 
 
 @dataclass
-class RobustResult:
+class RobustResult(_TunedValues):
     """Outcome of :func:`robust_tune`."""
 
     controller: str
@@ -164,11 +173,6 @@ class RobustResult:
     evaluations: int
     settings: RobustSettings
     n_cases: int
-
-    @property
-    def values(self) -> dict[str, float]:
-        """Tuned values by dotted name."""
-        return {f.key: float(x) for f, x in zip(self.free, self.x_tuned, strict=True)}
 
     @property
     def at_bound(self) -> list[str | None]:
@@ -224,10 +228,7 @@ def robust_tune(training: TrainingSet, controller: str, free: Sequence[FreeParam
     scales = [search_scale(f) for f in free]
     p = len(free)
     base = training.scenarios[0]
-    x_own = np.array([min(max(float(base.get(f.key)), f.lo), f.hi) for f in free])
-    m = int(math.ceil(math.log2(settings.starts)))
-    Zs = qmc.Sobol(d=p, scramble=True, seed=settings.seed).random_base2(m)[: settings.starts]
-    Z0 = np.vstack([_to_z(free, scales, x_own)[None, :], Zs])
+    x_own, Z0 = _start_batch(base, free, scales, settings.starts, settings.seed)
     X0 = _to_x(free, scales, Z0)
     first = training.evaluate(free, X0, controller)
     used = X0.shape[0]
@@ -250,29 +251,18 @@ def robust_tune(training: TrainingSet, controller: str, free: Sequence[FreeParam
             used += 1
         return seen[key]
 
-    order = np.argsort([mc.value for mc, _ in first], kind="stable")
-    starts: list[np.ndarray] = []
-    for j in order:
-        if len(starts) >= settings.refine:
-            break
-        if all(not np.array_equal(Z0[j], z) for z in starts):
-            starts.append(Z0[j])
+    starts = _refine_starts([mc.value for mc, _ in first], Z0, settings.refine)
     for i, z0 in enumerate(starts):
         share_end = used + (limit - used) // (len(starts) - i)
-        simplex = np.repeat(z0[None, :], p + 1, axis=0)
-        for k in range(p):
-            step = settings.simplex_step if z0[k] + settings.simplex_step <= 1.0 else -settings.simplex_step
-            simplex[k + 1, k] += step
         try:
             minimize(fun, z0, method="Nelder-Mead", bounds=[(0.0, 1.0)] * p,
                      options={"maxfev": 100 * settings.budget, "xatol": settings.xatol, "fatol": settings.fatol,
-                              "initial_simplex": simplex})
+                              "initial_simplex": _initial_simplex(z0, settings.simplex_step)})
         except _BudgetSpent:
             pass
     best_key = min(seen, key=lambda k: seen[k])  # dicts keep insertion order: first among equals
     best = points[best_key]
-    x_tuned = np.array([min(max(float(f"{x:.{TUNED_DIGITS}g}"), f.lo), f.hi) for f, x in zip(free, best,
-                                                                                           strict=True)])
+    x_tuned = _rounded_tuned(free, best)
     final, case_costs = training.evaluate(free, x_tuned[None, :], controller)[0]
     used += 1
     if not final.feasible:

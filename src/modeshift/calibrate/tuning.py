@@ -173,8 +173,104 @@ def free_rows(free: Sequence[FreeParameter], scales: Sequence[str], x_start: np.
             for f, s, x0, x, b in zip(free, scales, x_start, x_tuned, at_bound, strict=True)]
 
 
+def _start_batch(base: Scenario, free: Sequence[FreeParameter], scales: Sequence[str], starts: int,
+                 seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The search's start batch: the scenario's own values (clipped into the ranges) and ``starts`` scrambled
+    Sobol points of the box.
+
+    Parameters
+    ----------
+    base : Scenario
+        The scenario whose own values come first.
+    free, scales : sequences
+        The free values and their search scales.
+    starts : int
+        Sobol points after the scenario's values (at least 1).
+    seed : int
+        Seed of the Sobol points.
+
+    Returns
+    -------
+    x_own : ndarray, shape (p,)
+        The scenario's values, clipped (the free values' units).
+    Z0 : ndarray, shape (starts + 1, p)
+        The batch in the box coordinates ``z``, ``x_own`` first.
+    """
+    x_own = np.array([min(max(float(base.get(f.key)), f.lo), f.hi) for f in free])
+    z_own = _to_z(free, scales, x_own)
+    m = int(math.ceil(math.log2(starts)))
+    Zs = qmc.Sobol(d=len(free), scramble=True, seed=seed).random_base2(m)[:starts]
+    return x_own, np.vstack([z_own[None, :], Zs])
+
+
+def _refine_starts(values: Sequence[float], Z0: np.ndarray, refine: int) -> list[np.ndarray]:
+    """The distinct points of the start batch from which Nelder-Mead runs: the ``refine`` cheapest, first among
+    equals in batch order.
+
+    Parameters
+    ----------
+    values : sequence of float
+        The cost of each point of the batch.
+    Z0 : ndarray, shape (n, p)
+        The batch in the box coordinates.
+    refine : int
+        How many start points at the most.
+    """
+    order = np.argsort(values, kind="stable")
+    starts: list[np.ndarray] = []
+    for j in order:
+        if len(starts) >= refine:
+            break
+        if all(not np.array_equal(Z0[j], z) for z in starts):
+            starts.append(Z0[j])
+    return starts
+
+
+def _initial_simplex(z0: np.ndarray, step: float) -> np.ndarray:
+    """Nelder-Mead's initial simplex at ``z0``: one vertex per coordinate, ``step`` along it (inwards where the
+    box would end first).
+
+    Parameters
+    ----------
+    z0 : ndarray, shape (p,)
+        The start point in the box coordinates.
+    step : float
+        Edge of the simplex, in the box coordinates.
+    """
+    p = z0.shape[0]
+    simplex = np.repeat(z0[None, :], p + 1, axis=0)
+    for i in range(p):
+        simplex[i + 1, i] += step if z0[i] + step <= 1.0 else -step
+    return simplex
+
+
+def _rounded_tuned(free: Sequence[FreeParameter], best: np.ndarray) -> np.ndarray:
+    """The best point with :data:`TUNED_DIGITS` significant digits (as the tuned file holds it), in the ranges.
+
+    Parameters
+    ----------
+    free : sequence of FreeParameter
+        The free values.
+    best : ndarray, shape (p,)
+        The best point found (the free values' units).
+    """
+    return np.array([min(max(float(f"{x:.{TUNED_DIGITS}g}"), f.lo), f.hi) for f, x in zip(free, best, strict=True)])
+
+
+class _TunedValues:
+    """The ``values`` of a tuning's result (a dataclass with ``free`` and ``x_tuned``)."""
+
+    free: list[FreeParameter]
+    x_tuned: np.ndarray
+
+    @property
+    def values(self) -> dict[str, float]:
+        """Tuned values by dotted name."""
+        return {f.key: float(x) for f, x in zip(self.free, self.x_tuned, strict=True)}
+
+
 @dataclass
-class TuningResult:
+class TuningResult(_TunedValues):
     """Outcome of :func:`tune` (values in the free values' units)."""
 
     controller: str
@@ -192,11 +288,6 @@ class TuningResult:
     n_runs: int
     """Runs the tuning used (start batch, local refinements, the final run)."""
     settings: TuningSettings
-
-    @property
-    def values(self) -> dict[str, float]:
-        """Tuned values by dotted name."""
-        return {f.key: float(x) for f, x in zip(self.free, self.x_tuned, strict=True)}
 
     @property
     def at_bound(self) -> list[str | None]:
@@ -281,11 +372,7 @@ def tune(base: Scenario, controller: str, free: Sequence[FreeParameter] | None =
         raise ScenarioError(f"--starts: got {settings.starts}; allowed: an integer >= 1")
     scales = [search_scale(f) for f in free]
     p = len(free)
-    x_own = np.array([min(max(float(base.get(f.key)), f.lo), f.hi) for f in free])
-    z_own = _to_z(free, scales, x_own)
-    m = int(math.ceil(math.log2(settings.starts)))
-    Zs = qmc.Sobol(d=p, scramble=True, seed=settings.seed).random_base2(m)[: settings.starts]
-    Z0 = np.vstack([z_own[None, :], Zs])
+    x_own, Z0 = _start_batch(base, free, scales, settings.starts, settings.seed)
     X0 = _to_x(free, scales, Z0)
     costs0, mets0, stat0 = evaluate_cost(base, free, X0, controller)
     n_runs = X0.shape[0]
@@ -304,24 +391,12 @@ def tune(base: Scenario, controller: str, free: Sequence[FreeParameter] | None =
             seen[key] = (c[0].value, x)
         return seen[key][0]
 
-    order = np.argsort([c.value for c in costs0], kind="stable")
-    starts: list[np.ndarray] = []
-    for j in order:
-        if len(starts) >= settings.refine:
-            break
-        if all(not np.array_equal(Z0[j], z) for z in starts):
-            starts.append(Z0[j])
-    for z0 in starts:
-        simplex = np.repeat(z0[None, :], p + 1, axis=0)
-        for i in range(p):
-            step = settings.simplex_step if z0[i] + settings.simplex_step <= 1.0 else -settings.simplex_step
-            simplex[i + 1, i] += step
+    for z0 in _refine_starts([c.value for c in costs0], Z0, settings.refine):
         minimize(fun, z0, method="Nelder-Mead", bounds=[(0.0, 1.0)] * p,
                  options={"maxfev": settings.maxfev, "xatol": settings.xatol, "fatol": settings.fatol,
-                          "initial_simplex": simplex})
+                          "initial_simplex": _initial_simplex(z0, settings.simplex_step)})
     best = min(seen.values(), key=lambda cv: cv[0])[1]
-    x_tuned = np.array([min(max(float(f"{x:.{TUNED_DIGITS}g}"), f.lo), f.hi) for f, x in zip(free, best,
-                                                                                           strict=True)])
+    x_tuned = _rounded_tuned(free, best)
     costs, mets, stat = evaluate_cost(base, free, x_tuned[None, :], controller)
     n_runs += 1
     if not costs[0].feasible:
