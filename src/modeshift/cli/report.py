@@ -397,17 +397,12 @@ def _print_tuning(results: Sequence[tuple[Any, str]], cost: str) -> None:
     from ..metrics import EXTENDED_KEYS
     from ..scenario import field_specs
     from .common import make_console
+    from .tables import _gains_table
 
     con = make_console()
     specs = field_specs()
     for res, command in results:
-        t = Table(title=Text(f"{res.controller}: tuned by {cost} ({res.n_runs} runs)"), title_justify="left")
-        for c in ("value", "range", "scale", "scenario's", "tuned", "unit", "at bound"):
-            t.add_column(c, justify="left" if c in ("value", "scale", "unit", "at bound") else "right")
-        for f, sc, x0, x, b in zip(res.free, res.scales, res.x_start, res.x_tuned, res.at_bound, strict=True):
-            t.add_row(Text(f.key), f"{f.lo:g}:{f.hi:g}", sc, f"{x0:.6g}", f"{x:.6g}", Text(specs[f.key].unit),
-                      b or "-")
-        con.print(t)
+        con.print(_gains_table(f"{res.controller}: tuned by {cost} ({res.n_runs} runs)", res, specs))
         terms = ", ".join(f"{k} {v:.4g}" for k, v in res.cost.terms.items())
         con.print(f"cost {res.cost_start.value:.6g} at the scenario's values -> {res.cost.value:.6g} tuned "
                   f"({terms})", highlight=False, markup=False)

@@ -146,19 +146,13 @@ def print_robust(results: list[tuple[Any, str]], suite: str) -> None:
 
     from ..scenario import field_specs
     from .common import make_console
+    from .tables import _gains_table
 
     con = make_console()
     specs = field_specs()
     for res, command in results:
-        t = Table(title=Text(f"{res.controller}: tuned by bench-v2 on the train split of {suite} ({res.n_cases} "
-                             f"cases; {res.evaluations} of {res.settings.budget} evaluations)"),
-                  title_justify="left")
-        for c in ("value", "range", "scale", "scenario's", "tuned", "unit", "at bound"):
-            t.add_column(c, justify="left" if c in ("value", "scale", "unit", "at bound") else "right")
-        for f, sc, x0, x, b in zip(res.free, res.scales, res.x_start, res.x_tuned, res.at_bound, strict=True):
-            t.add_row(Text(f.key), f"{f.lo:g}:{f.hi:g}", sc, f"{x0:.6g}", f"{x:.6g}", Text(specs[f.key].unit),
-                      b or "-")
-        con.print(t)
+        con.print(_gains_table(f"{res.controller}: tuned by bench-v2 on the train split of {suite} ({res.n_cases} "
+                               f"cases; {res.evaluations} of {res.settings.budget} evaluations)", res, specs))
         d = Table(title=Text(f"{res.controller}: decomposition of the mean cost J (mean weighted term, share of J)"),
                   title_justify="left")
         for c in ("part", "scenario's values", "share", "tuned", "share "):

@@ -124,3 +124,31 @@ def print_fitted(console: Any, title: str, cols: Sequence[Col], rows: Sequence[S
         console.print(t)
     if legend:
         console.print(legend, markup=False, highlight=False)
+
+
+def _gains_table(title: str, res: Any, specs: Any) -> Any:
+    """The table of a tuning's free gains: range, scale, the scenario's and the tuned value, unit, bound reached.
+
+    Parameters
+    ----------
+    title : str
+        The table's title (printed literally).
+    res : TuningResult or RobustResult
+        The tuning: its ``free`` fields, ``scales``, ``x_start``, ``x_tuned`` and ``at_bound``, in one order.
+    specs : mapping of str to FieldSpec
+        The scenario's field specs (:func:`modeshift.scenario.field_specs`), for the units.
+
+    Returns
+    -------
+    rich.table.Table
+    """
+    from rich.table import Table
+    from rich.text import Text
+
+    t = Table(title=Text(title), title_justify="left")
+    for c in ("value", "range", "scale", "scenario's", "tuned", "unit", "at bound"):
+        t.add_column(c, justify="left" if c in ("value", "scale", "unit", "at bound") else "right")
+    for f, sc, x0, x, b in zip(res.free, res.scales, res.x_start, res.x_tuned, res.at_bound, strict=True):
+        t.add_row(Text(f.key), f"{f.lo:g}:{f.hi:g}", sc, f"{x0:.6g}", f"{x:.6g}", Text(specs[f.key].unit),
+                  b or "-")
+    return t

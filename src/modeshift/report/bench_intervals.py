@@ -97,6 +97,39 @@ def _iv(d: dict[str, Any], nd: int = 2, pct: bool = False) -> str:
     return f"<td>{f(d['estimate'])} [{f(d['low'])}, {f(d['high'])}]</td>"
 
 
+def _pairs_table(pairs: list[dict[str, Any]], key: str, nd: int, difference: str, lower: str, table_id: str) -> str:
+    """A table of paired comparisons: entries, paired cases, median difference, Wilcoxon p, the lower entry.
+
+    Parameters
+    ----------
+    pairs : list of dict
+        ``{"a", "b", key: paired}`` per pair of entries (:func:`modeshift.bench.stats.paired` as a dict).
+    key : str
+        The compared quantity's key in each pair (``jerk``, ``cost``).
+    nd : int
+        Decimals of the median difference.
+    difference : str
+        Header of the median-difference column.
+    lower : str
+        Header of the column naming the lower entry.
+    table_id : str
+        The table's HTML id.
+
+    Returns
+    -------
+    str
+        The HTML table.
+    """
+    body = []
+    for p in pairs:
+        c = p[key]
+        low = {"a": p["a"], "b": p["b"]}.get(c["lower"] or "", "no difference shown")
+        body.append([_e(f"{p['a']} − {p['b']}"), str(c["n"]), _iv(c["median_difference"], nd),
+                     "<td>–</td>" if c["wilcoxon_p"] is None else f"<td>{c['wilcoxon_p']:.2g}</td>", _e(low)])
+    return _table(["entries (a − b)", "paired cases", difference, "Wilcoxon p", lower], body,
+                  attrs=f' id="{table_id}"')
+
+
 def intervals_html(result: BenchResult) -> str:
     """The table of every entry's intervals (estimate [low, high]) and |jerk| tails.
 
@@ -126,15 +159,8 @@ def pairs_html(result: BenchResult) -> str:
     result : BenchResult
         The benchmark's runs.
     """
-    st = result.statistics()
-    body = []
-    for p in st["pairs"]:
-        j = p["jerk"]
-        lower = {"a": p["a"], "b": p["b"]}.get(j["lower"] or "", "no difference shown")
-        body.append([_e(f"{p['a']} − {p['b']}"), str(j["n"]), _iv(j["median_difference"]),
-                     "<td>–</td>" if j["wilcoxon_p"] is None else f"<td>{j['wilcoxon_p']:.2g}</td>", _e(lower)])
-    return _table(["entries (a − b)", "paired cases", "median difference of |jerk| (m/s³)", "Wilcoxon p",
-                   "lower |jerk|"], body, attrs=' id="pairs"')
+    return _pairs_table(result.statistics()["pairs"], "jerk", 2, "median difference of |jerk| (m/s³)",
+                        "lower |jerk|", "pairs")
 
 
 def ranking_html(result: BenchResult) -> str:
@@ -157,14 +183,7 @@ def ranking_html(result: BenchResult) -> str:
                      str(e["infeasible_cases"])])
     table = _table(["rank", "entry", "mean cost", "median cost", "W_sl term", "cabin-jerk term", "hole term",
                     "lock term", "penalties", "cases missing a condition"], body, attrs=' id="ranking"')
-    body = []
-    for p in rk["pairs"]:
-        c = p["cost"]
-        lower = {"a": p["a"], "b": p["b"]}.get(c["lower"] or "", "no difference shown")
-        body.append([_e(f"{p['a']} − {p['b']}"), str(c["n"]), _iv(c["median_difference"], 3),
-                     "<td>–</td>" if c["wilcoxon_p"] is None else f"<td>{c['wilcoxon_p']:.2g}</td>", _e(lower)])
-    return table + _table(["entries (a − b)", "paired cases", "median difference of the cost", "Wilcoxon p",
-                           "lower cost"], body, attrs=' id="cost-pairs"')
+    return table + _pairs_table(rk["pairs"], "cost", 3, "median difference of the cost", "lower cost", "cost-pairs")
 
 
 def step_cost_html(result: BenchResult) -> str:
