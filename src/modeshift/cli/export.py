@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -32,8 +33,28 @@ _LIMITER_OPT = typer.Option(
     "commands then respect the actuator bounds and differ from the Python strategy's where a bound acts.")
 
 
-def _prepare(controller: str, ctype: str) -> None:
+def _prepare(controller: str, ctype: str, out: Path, scenario: str, set_: list[str]) -> Any:
+    """Check the options of ``codegen`` and ``fmu``, then read the scenario.
+
+    Parameters
+    ----------
+    controller : str
+        Strategy with a C generator.
+    ctype : str
+        ``double`` or ``float``.
+    out : Path
+        Output folder (checked, not created).
+    scenario : str
+        Shipped scenario name or TOML path.
+    set_ : list of str
+        ``section.key=value`` overrides.
+
+    Returns
+    -------
+    Scenario
+    """
     from ..export.emitters import generated_strategies
+    from ..fileio import check_output_dir
 
     if ctype not in ("double", "float"):
         raise UsageError(f"--type: got {ctype!r}; allowed: double, float")
@@ -41,6 +62,8 @@ def _prepare(controller: str, ctype: str) -> None:
     if controller not in generated_strategies():
         raise UsageError(f"--controller: {controller!r} has no C generator; allowed: "
                          f"{', '.join(generated_strategies())}")
+    check_output_dir(out, "--out")
+    return scenario_from_options(scenario, set_)
 
 
 def _warn(lines: list[str]) -> None:
@@ -77,11 +100,8 @@ def codegen_command(
         Output folder.
     """
     from ..export.codegen import generate_controller
-    from ..fileio import check_output_dir
 
-    _prepare(controller, ctype)
-    check_output_dir(out, "--out")
-    sc = scenario_from_options(scenario, set_)
+    sc = _prepare(controller, ctype, out, scenario, set_)
     code = generate_controller(sc, controller, ctype, limiter)
     _warn(code.warnings)
     written = code.write(out)
@@ -121,11 +141,8 @@ def fmu_command(
     """
     from ..export.cbuild import find_compiler
     from ..export.fmu import BuildError, build_fmu
-    from ..fileio import check_output_dir
 
-    _prepare(controller, ctype)
-    check_output_dir(out, "--out")
-    sc = scenario_from_options(scenario, set_)
+    sc = _prepare(controller, ctype, out, scenario, set_)
     if find_compiler() is None:
         raise UsageError("fmu: no C compiler found (set CC, or install cc/gcc); the FMU's binary is built here")
     try:
