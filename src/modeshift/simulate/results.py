@@ -54,6 +54,15 @@ def status_meaning(status: str) -> str:
     return STATUS_MEANING.get(status.split(":", 1)[0], status)
 
 
+def _acceleration_and_jerk(v: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """The mean acceleration over each sample, ``(v_{k+1} - v_k) / T_s``, and the jerk ``(a_k - a_{k-1}) / T_s``
+    (NaN at ``k = 0``), from the speeds ``v`` at the sample instants (along the first axis)."""
+    a = np.diff(v, axis=0) / Ts
+    jerk = np.full_like(a, np.nan)
+    jerk[1:] = np.diff(a, axis=0) / Ts
+    return a, jerk
+
+
 @functools.cache
 def _columns_index() -> pd.Index:
     import pandas as pd
@@ -294,15 +303,12 @@ class BatchResult:
     @property
     def a_m_s2(self) -> np.ndarray:
         """Mean acceleration over each sample, ``(v_{k+1} - v_k) / T_s``, (N, B), m/s^2."""
-        return np.diff(self.v_m_s, axis=0) / self._Ts
+        return _acceleration_and_jerk(self.v_m_s, self._Ts)[0]
 
     @property
     def jerk_m_s3(self) -> np.ndarray:
         """Jerk ``(a_k - a_{k-1}) / T_s`` (NaN at ``k = 0``), (N, B), m/s^3."""
-        a = self.a_m_s2
-        jerk = np.full_like(a, np.nan)
-        jerk[1:] = np.diff(a, axis=0) / self._Ts
-        return jerk
+        return _acceleration_and_jerk(self.v_m_s, self._Ts)[1]
 
     @property
     def _Ts(self) -> float:
@@ -343,9 +349,7 @@ class BatchResult:
         n = self.t_s.shape[0]
         rec, rec1 = self._store.scenario(j)
         v = rec1[2]
-        a = np.diff(v) / self._Ts
-        jerk = np.full_like(a, np.nan)
-        jerk[1:] = np.diff(a) / self._Ts
+        a, jerk = _acceleration_and_jerk(v, self._Ts)
         return {
             "t_s": self.t_s,
             "mode": rec[0].astype(np.int64),
