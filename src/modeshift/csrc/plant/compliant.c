@@ -64,83 +64,109 @@ static void expm_dense(work *w, int sq) {
    powers are.  A product with an exact-zero factor and a finite other factor is +-0; a sum starts at +0, is
    then never -0 (round to nearest), and x + (+-0) = x: leaving those products out changes no bit.  Returns 0
    (nothing is left in w->E that counts) when a matrix holds a non-finite number, where 0 * inf would have
-   made a NaN: the caller then runs expm_dense. */
-#define ZX(r, c) w->X[NZ * (r) + (c)]
-#define ZT(r, c) w->T[NZ * (r) + (c)]
-#define ZE(r, c) w->E[NZ * (r) + (c)]
-#define ZM(r, c) w->TMP[NZ * (r) + (c)]
+   made a NaN: the caller then runs expm_dense.
+   Columns 0-3 of a row are two pairs of doubles (GCC's and Clang's vector extension, SSE2 on x86-64): each
+   lane is the scalar sum of expm_dense, the same products added in the same order, with the same roundings.
+   A term or a squaring is non-finite where x * 0 summed over its new entries is NaN (a finite x gives +-0). */
+typedef double v2d __attribute__((vector_size(16)));
+static inline v2d ld2(const double *p) { v2d v; memcpy(&v, p, sizeof v); return v; }
+static inline void st2(double *p, v2d v) { memcpy(p, &v, sizeof v); }
+static inline v2d splat(double x) { v2d v = {x, x}; return v; }
+
+/* rows 0-7 of M = A B over the structural non-zeros of B: M[r][c] = +0 + A[r][0] B[0][c] + ... + A[r][3] B[3][c]
+   (then + A[r][r] B[r][c] for r >= 4 where squaring, + A[r][8] B[8][8] in column 8), c in {0, 1, 2, 3, 8} */
+static void product_rows(const double *A, const double *B, double *M, int squaring) {
+    const v2d zero = splat(0.0);
+    const v2d b00 = ld2(B), b02 = ld2(B + 2), b10 = ld2(B + NZ), b12 = ld2(B + NZ + 2);
+    const v2d b20 = ld2(B + 2 * NZ), b22 = ld2(B + 2 * NZ + 2), b30 = ld2(B + 3 * NZ), b32 = ld2(B + 3 * NZ + 2);
+    const double b08 = B[8], b18 = B[NZ + 8], b28 = B[2 * NZ + 8], b38 = B[3 * NZ + 8], b88 = B[NZ * 8 + 8];
+    for (int r = 0; r < 8; r++) {
+        const double *a = A + NZ * r;
+        const v2d a0 = splat(a[0]), a1 = splat(a[1]), a2 = splat(a[2]), a3 = splat(a[3]);
+        v2d lo = zero, hi = zero;
+        double c8 = 0.0;
+        lo += a0 * b00; hi += a0 * b02; c8 += a[0] * b08;
+        lo += a1 * b10; hi += a1 * b12; c8 += a[1] * b18;
+        lo += a2 * b20; hi += a2 * b22; c8 += a[2] * b28;
+        lo += a3 * b30; hi += a3 * b32; c8 += a[3] * b38;
+        if (squaring) {
+            if (r >= 4) {
+                const v2d ar = splat(a[r]);
+                lo += ar * ld2(B + NZ * r);
+                hi += ar * ld2(B + NZ * r + 2);
+                c8 += a[r] * B[NZ * r + 8];
+            }
+            c8 += a[8] * b88;
+        }
+        st2(M + NZ * r, lo);
+        st2(M + NZ * r + 2, hi);
+        M[NZ * r + 8] = c8;
+    }
+}
+
 static int expm_structured(work *w, int sq) {
-    static const int PC[5] = {0, 1, 2, 3, 8}; /* the columns in which the powers of G can be non-zero */
+    double *X = w->X, *T = w->T, *E = w->E, *M = w->TMP;
+    const v2d zero = splat(0.0);
     int ok = 1;
-    for (int q = 0; q < NM; q++) ok &= isfinite(w->X[q]) != 0;
+    for (int q = 0; q < NM; q++) ok &= isfinite(X[q]) != 0;
     for (int r = 0; r < NZ; r++) {
-        ok &= ZX(8, r) == 0.0;
-        for (int c = 4; c < 8; c++) ok &= ZX(r, c) == 0.0;
+        ok &= X[NZ * 8 + r] == 0.0;
+        for (int c = 4; c < 8; c++) ok &= X[NZ * r + c] == 0.0;
     }
     if (!ok) return 0;
     for (int k = 1; k < 19; k++) {
-        for (int r = 0; r < 8; r++) {
-            for (int j = 0; j < 5; j++) {
-                int c = PC[j];
-                double acc = 0.0;
-                if (k == 1) {
-                    acc += ZX(r, c); /* T = I: the one term I[r][r] X[r][c], 1 * x = x */
-                } else {
-                    acc += ZT(r, 0) * ZX(0, c);
-                    acc += ZT(r, 1) * ZX(1, c);
-                    acc += ZT(r, 2) * ZX(2, c);
-                    acc += ZT(r, 3) * ZX(3, c);
-                }
-                ZM(r, c) = acc;
-            }
-        }
         if (k == 1) {
-            for (int r = 0; r < NZ; r++) ZT(r, r) = 0.0; /* the rest of T = I X / 1: zeros */
-        }
-        for (int r = 0; r < 8; r++) {
-            for (int j = 0; j < 5; j++) {
-                int c = PC[j];
-                ZT(r, c) = ZM(r, c) / k;
-                ZE(r, c) += ZT(r, c);
-                ok &= isfinite(ZT(r, c)) != 0 && isfinite(ZE(r, c)) != 0;
+            /* T = I: the one term I[r][r] X[r][c], 1 * x = x */
+            for (int r = 0; r < 8; r++) {
+                st2(M + NZ * r, zero + ld2(X + NZ * r));
+                st2(M + NZ * r + 2, zero + ld2(X + NZ * r + 2));
+                M[NZ * r + 8] = 0.0 + X[NZ * r + 8];
             }
+            for (int r = 0; r < NZ; r++) T[NZ * r + r] = 0.0; /* the rest of T = I X / 1: zeros */
+        } else {
+            product_rows(T, X, M, 0);
         }
-        if (!ok) return 0;
+        const double kd = (double)k;
+        const v2d kv = splat(kd);
+        v2d bad = zero;
+        double bad8 = 0.0;
+        for (int r = 0; r < 8; r++) {
+            const v2d tlo = ld2(M + NZ * r) / kv, thi = ld2(M + NZ * r + 2) / kv;
+            const double t8 = M[NZ * r + 8] / kd;
+            const v2d elo = ld2(E + NZ * r) + tlo, ehi = ld2(E + NZ * r + 2) + thi;
+            const double e8 = E[NZ * r + 8] + t8;
+            st2(T + NZ * r, tlo);
+            st2(T + NZ * r + 2, thi);
+            T[NZ * r + 8] = t8;
+            st2(E + NZ * r, elo);
+            st2(E + NZ * r + 2, ehi);
+            E[NZ * r + 8] = e8;
+            bad += (tlo * zero + thi * zero) + (elo * zero + ehi * zero);
+            bad8 += t8 * 0.0 + e8 * 0.0;
+        }
+        if (!(bad[0] == 0.0 && bad[1] == 0.0 && bad8 == 0.0)) return 0;
     }
     for (int i = 0; i < sq; i++) {
+        product_rows(E, E, M, 1);
+        for (int r = 4; r < NZ; r++) M[NZ * r + r] = 0.0 + E[NZ * r + r] * E[NZ * r + r];
+        v2d bad = zero;
+        double bad8 = 0.0;
         for (int r = 0; r < 8; r++) {
-            for (int j = 0; j < 5; j++) {
-                int c = PC[j];
-                double acc = 0.0;
-                acc += ZE(r, 0) * ZE(0, c);
-                acc += ZE(r, 1) * ZE(1, c);
-                acc += ZE(r, 2) * ZE(2, c);
-                acc += ZE(r, 3) * ZE(3, c);
-                if (r >= 4) acc += ZE(r, r) * ZE(r, c);
-                if (c == 8) acc += ZE(r, 8) * ZE(8, 8);
-                ZM(r, c) = acc;
-            }
-        }
-        for (int r = 4; r < NZ; r++) ZM(r, r) = 0.0 + ZE(r, r) * ZE(r, r);
-        for (int r = 0; r < 8; r++) {
-            for (int j = 0; j < 5; j++) {
-                int c = PC[j];
-                ZE(r, c) = ZM(r, c);
-                ok &= isfinite(ZE(r, c)) != 0;
-            }
+            const v2d lo = ld2(M + NZ * r), hi = ld2(M + NZ * r + 2);
+            st2(E + NZ * r, lo);
+            st2(E + NZ * r + 2, hi);
+            E[NZ * r + 8] = M[NZ * r + 8];
+            bad += lo * zero + hi * zero;
+            bad8 += M[NZ * r + 8] * 0.0;
         }
         for (int r = 4; r < NZ; r++) {
-            ZE(r, r) = ZM(r, r);
-            ok &= isfinite(ZE(r, r)) != 0;
+            E[NZ * r + r] = M[NZ * r + r];
+            bad8 += E[NZ * r + r] * 0.0;
         }
-        if (!ok) return 0;
+        if (!(bad[0] == 0.0 && bad[1] == 0.0 && bad8 == 0.0)) return 0;
     }
     return 1;
 }
-#undef ZX
-#undef ZT
-#undef ZE
-#undef ZM
 
 /* dst = expm(G t): scaling and squaring of a degree-18 Taylor polynomial (the result is also left in w->E) */
 static void expm_t(work *w, double t, double *dst) {
