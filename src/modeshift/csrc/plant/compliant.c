@@ -168,8 +168,9 @@ static int expm_structured(work *w, int sq) {
     return 1;
 }
 
-/* dst = expm(G t): scaling and squaring of a degree-18 Taylor polynomial (the result is also left in w->E) */
-static void expm_t(work *w, double t, double *dst) {
+/* dst = expm(G t): scaling and squaring of a degree-18 Taylor polynomial (the result is also left in w->E);
+   returns 1 where expm_structured made it (its structural zeros are exact zeros: matvec_exp), 0 for expm_dense */
+static int expm_t(work *w, double t, double *dst) {
     double norm = 0.0;
     for (int r = 0; r < NZ; r++) {
         double acc = 0.0;
@@ -179,7 +180,8 @@ static void expm_t(work *w, double t, double *dst) {
     int sq = 0;
     if (norm > 0.5) sq = (int)ceil(log2(norm / 0.5));
     double scale = t / pow(2.0, (double)sq);
-    for (int pass = 0; pass < 2; pass++) {
+    int pass = 0;
+    for (; pass < 2; pass++) {
         for (int q = 0; q < NM; q++) {
             w->X[q] = w->G[q] * scale;
             w->E[q] = 0.0;
@@ -198,6 +200,31 @@ static void expm_t(work *w, double t, double *dst) {
     if (dst != w->E) {
         for (int q = 0; q < NM; q++) dst[q] = w->E[q];
     }
+    return pass == 0;
+}
+
+/* y = a @ x, bit for bit matvec, for a an exponential of expm_structured (structured != 0): its entries outside
+   rows 0-7 x columns {0-3, 8}, the diagonal and (8, 8) are exact zeros, whose products with a finite x[k] are +-0
+   and leave every sum as it was (expm_structured's reasoning); an x with a non-finite entry takes matvec */
+static void matvec_exp(const double *a, const double *x, double *y, int structured) {
+    int finite = structured;
+    for (int k = 0; k < NZ && finite; k++) finite = isfinite(x[k]) != 0;
+    if (!finite) {
+        matvec(a, x, y);
+        return;
+    }
+    for (int r = 0; r < 8; r++) {
+        const double *ar = a + NZ * r;
+        double acc = 0.0;
+        acc += ar[0] * x[0];
+        acc += ar[1] * x[1];
+        acc += ar[2] * x[2];
+        acc += ar[3] * x[3];
+        if (r >= 4) acc += ar[r] * x[r];
+        acc += ar[8] * x[8];
+        y[r] = acc;
+    }
+    y[8] = 0.0 + a[NZ * 8 + 8] * x[8];
 }
 
 static void generator(work *w, int ph, double Tm, double Tc, double Te, const ms_plant_params *p, double ww0) {
@@ -247,22 +274,22 @@ static double needed(const double *z, double Tm, double Te, const ms_plant_param
    [t0, t0 + tau) (all remaining ones if last), z(t) = expm(G (t - t0)) z0 from the segment's start state */
 static void emit_acc(work *w, ms_acc_grid *g, double t0, double tau, int last, const double *z0, double R) {
     double Ea[NM], zq[NZ], zn[NZ];
-    int have = 0;
+    int have = 0, sa = 0;
     while (g->q < g->n) {
         double tq = ms_acc_next_offset(g);
         if (!last && tq >= t0 + tau) break;
         if (!have) {
             double lag = ms_max(tq - t0, 0.0);
             if (lag > 0.0) {
-                expm_t(w, lag, Ea);
-                matvec(Ea, z0, zq);
+                sa = expm_t(w, lag, Ea);
+                matvec_exp(Ea, z0, zq, sa);
             } else {
                 for (int r = 0; r < NZ; r++) zq[r] = z0[r]; /* expm(0) z0 = z0 */
             }
-            if (g->q + 1 < g->n) expm_t(w, g->dt, Ea); /* from one instant to the next, if another follows */
+            if (g->q + 1 < g->n) sa = expm_t(w, g->dt, Ea); /* from one instant to the next, if another follows */
             have = 1;
         } else {
-            matvec(Ea, zq, zn);
+            matvec_exp(Ea, zq, zn, sa);
             for (int r = 0; r < NZ; r++) zq[r] = zn[r];
         }
         double acc = 0.0;
@@ -324,13 +351,13 @@ void ms_compliant_step(const ms_plant_params *p, ms_plant_state *s, double T_m, 
         double Tc = ph == MS_SLIP ? sd * cap_k : 0.0;
         generator(w, ph, Tm, Tc, Te, p, z[3]);
         double dt = rem / N_SUB;
-        expm_t(w, dt, w->EDT);
+        const int s_edt = expm_t(w, dt, w->EDT);
         for (int q = 0; q < NZ; q++) zs[q] = z[q];
         double t_ev = rem;
         int event = 0; /* 1: slip zero, 2: break-away */
         double tb = 0.0;
         for (int sub = 0; sub < N_SUB; sub++) {
-            matvec(w->EDT, zs, zn);
+            matvec_exp(w->EDT, zs, zn, s_edt);
             int hit = 0;
             if (ph == MS_SLIP) {
                 double s1 = zn[1] - zn[0];
@@ -347,8 +374,8 @@ void ms_compliant_step(const ms_plant_params *p, ms_plant_state *s, double T_m, 
                 for (int it = 0; it < 60; it++) {
                     double mid = 0.5 * (a + b);
                     int inside;
-                    expm_t(w, mid, w->E);
-                    matvec(w->E, zs, zm);
+                    const int se = expm_t(w, mid, w->E);
+                    matvec_exp(w->E, zs, zm, se);
                     if (ph == MS_SLIP) {
                         double sm = zm[1] - zm[0];
                         inside = sm != 0.0 && (sm > 0.0) == (sd > 0);
@@ -373,8 +400,8 @@ void ms_compliant_step(const ms_plant_params *p, ms_plant_state *s, double T_m, 
             tb += dt;
         }
         if (event) {
-            expm_t(w, t_ev, w->E);
-            matvec(w->E, z, z1);
+            const int se = expm_t(w, t_ev, w->E);
+            matvec_exp(w->E, z, z1, se);
         } else {
             for (int q = 0; q < NZ; q++) z1[q] = zs[q];
         }
@@ -403,8 +430,8 @@ void ms_compliant_step(const ms_plant_params *p, ms_plant_state *s, double T_m, 
         }
         if (energies) {
             for (int q = 0; q < 5; q++) {
-                expm_t(w, MS_GL_X[q] * t_ev, w->E);
-                matvec(w->E, z, zq);
+                const int se = expm_t(w, MS_GL_X[q] * t_ev, w->E);
+                matvec_exp(w->E, z, zq, se);
                 double wt = MS_GL_W[q] * t_ev;
                 Ev += wt * (p->b_m_Nms_rad * zq[0] * zq[0] + p->b_e_Nms_rad * zq[1] * zq[1]);
                 double tw = zq[0] / p->gear_ratio - zq[3];
