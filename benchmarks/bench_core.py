@@ -232,8 +232,13 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     only = [w.strip() for w in a.only.split(",") if w.strip()]
-    now = measure(HERE_SRC, only, a.repeats)
-    before = measure(a.before, only, a.repeats) if a.before else {}
+    # figure by figure, this checkout and then the other: on a shared machine whose speed drifts over minutes, the
+    # two measurements of a ratio are taken next to each other, not in two halves of the run
+    now, before = {}, {}
+    for what in only:
+        now.update(measure(HERE_SRC, [what], a.repeats))
+        if a.before:
+            before.update(measure(a.before, [what], a.repeats))
     if a.json:
         print(json.dumps({"now": now, "before": before}, indent=2))
         return

@@ -100,9 +100,13 @@ def child(src: Path, what: str, repeats: int, controller: str, cycle: str) -> di
     raise RuntimeError(f"{what} failed under {src}:\n{p.stderr[-2000:]}")
 
 
-def measure(src: Path, repeats: int, controller: str, cycle: str) -> dict[str, float]:
-    res = child(src, "warm", repeats, controller, cycle)
-    res.update(child(src, "first", 1, controller, cycle))
+def measure(srcs: list[Path], repeats: int, controller: str, cycle: str) -> list[dict[str, float]]:
+    """The figures of each checkout, each figure of the checkouts taken one after the other (a shared machine's
+    speed drifts over minutes: the two measurements of a ratio stay next to each other)."""
+    res: list[dict[str, float]] = [{} for _ in srcs]
+    for what, n in (("warm", repeats), ("first", 1)):
+        for out, src in zip(res, srcs, strict=True):
+            out.update(child(src, what, n, controller, cycle))
     return res
 
 
@@ -122,8 +126,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
-    now = measure(HERE_SRC, a.repeats, a.controller, a.cycle)
-    before = measure(a.before, a.repeats, a.controller, a.cycle) if a.before else {}
+    now, *rest = measure([HERE_SRC, *([a.before] if a.before else [])], a.repeats, a.controller, a.cycle)
+    before = rest[0] if rest else {}
     if a.json:
         print(json.dumps({"now": now, "before": before}, indent=2))
         return
