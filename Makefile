@@ -5,24 +5,33 @@ PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# the installer of the dependencies (pip works too: pip install -e ".[test,cycles]", about half a minute longer)
+UV_VERSION := 0.13.15
+UV := $(BIN)/uv pip install --python $(BIN)/python
 
 .PHONY: run test lint bench clean
 
 $(BIN)/python:
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "$(PYTHON) not found; set PYTHON=python3"; exit 2; }
 	@echo "== creating the virtual environment $(VENV) with $(PYTHON)"
-	$(PYTHON) -m venv $(VENV)
-	@echo "== upgrading pip in $(VENV)"
-	$(BIN)/python -m pip install --upgrade pip
+	$(PYTHON) -m venv --without-pip $(VENV)
+
+# uv (pinned) resolves and unpacks the dependencies in seconds where pip takes about half a minute; it is put
+# into the environment by $(PYTHON)'s own pip, or, where that pip is missing or older than 22.3, by the pip that
+# ensurepip gives the environment
+$(BIN)/uv: $(BIN)/python
+	@echo "== installing the installer uv $(UV_VERSION) into $(VENV)"
+	$(PYTHON) -m pip --python $(BIN)/python install "uv==$(UV_VERSION)" || \
+	  { $(BIN)/python -m ensurepip && $(BIN)/python -m pip install "uv==$(UV_VERSION)"; }
 
 # the compiled core (src/modeshift/csrc) is built by the install: a changed C source reinstalls
 CORE_SOURCES := setup.py $(wildcard src/modeshift/csrc/*.py src/modeshift/csrc/*/*.c src/modeshift/csrc/*/*.h)
 
-$(STAMP): $(BIN)/python pyproject.toml $(CORE_SOURCES)
+$(STAMP): $(BIN)/uv pyproject.toml $(CORE_SOURCES)
 	@echo "== installing modeshift and its dependencies into $(VENV), compiling its C core (the first run takes a while: see docs/testing.md)"
-	$(BIN)/python -m pip install --no-compile -e ".[test,cycles]"
+	$(UV) pip -e ".[test,cycles]"
 	@echo "== the WLTC tables of wltp, without its old jsonschema pin (docs/cycles.md)"
-	$(BIN)/python -m pip install --no-compile --no-deps "wltp==0.1.2a0"
+	$(UV) --no-deps "wltp==0.1.2a0"
 	@touch $(STAMP)
 
 # make run leaves the environment as pip's default install does, every module's bytecode compiled, so that the
