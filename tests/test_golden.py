@@ -2,8 +2,9 @@
 
 ``tests/golden/record_cli.sh`` recorded, with the engine that stepped the strategies in Python,
 ``modeshift compare --format json`` on ``paper-2014`` and on ``realistic`` (strategies side by side and
-the adaptiveness sweeps), and ``modeshift reproduce``'s ``results.json``.  Every number must agree to 1e-9
-relative (1e-12 absolute for values that are zero); strings and statuses exactly.  (The sweep rows are
+the adaptiveness sweeps), and ``modeshift reproduce``'s ``results.json``.  Every number must agree to 1e-12
+relative (1e-12 absolute for values that are zero); strings and statuses exactly.  (Measured: the largest
+departure is 6e-14 relative, a cabin VDV on ``realistic``; most numbers are bit for bit.)  (The sweep rows are
 checked in ``test_sweep_golden.py``.)
 """
 
@@ -19,7 +20,7 @@ from typer.testing import CliRunner
 from modeshift.cli import app
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
-RTOL, ATOL = 1e-9, 1e-12
+RTOL, ATOL = 1e-12, 1e-12
 ADDED_KEYS = {"cabin_jerk_max_m_s3"}
 """Metrics added after the recording: present in the new output only (every recorded key must still agree)."""
 
@@ -68,8 +69,8 @@ def test_reproduce_results_agree_with_the_recorded_outputs(reproduced):
 
 
 def test_the_comparison_would_see_a_changed_number():
-    """The check is not vacuous: one metric moved by 2e-9 relative is reported."""
+    """The check is not vacuous: one metric moved by 2e-12 relative is reported."""
     old = json.loads((GOLDEN / "compare_paper.json").read_text())
     new = json.loads(json.dumps(old))
-    new[0]["ours"] *= 1 + 2e-9
+    new[0]["ours"] *= 1 + 2e-12
     assert len(_differences(new, old)) == 1
