@@ -1,7 +1,7 @@
 """With ``controller.qp_solver = "daqp"`` the constrained MPCs give, bit for bit, every metric recorded from the
 earlier engine, whose compiled loop called DAQP's C through DAQP's workspace
 (``tests/golden/constrained_daqp_runs.json``, recorded by ``tests/golden/record_daqp_runs.py``).  The default
-solver, OSQP (the shipped controller's), moves these metrics by at most 3e-7 relative (its tolerance is 1e-7):
+solver, OSQP (the shipped controller's), moves these metrics by up to 2.4e-7 relative (its tolerance is 1e-7):
 ``tests/test_golden.py`` holds its numbers."""
 
 import json
