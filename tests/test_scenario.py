@@ -316,3 +316,20 @@ def test_duration_must_be_a_whole_number_of_samples():
         load_scenario("paper-2014", {"sim.sample_time_s": 0.07})
     # a whole number of samples (within rounding) is fine
     assert load_scenario("paper-2014", {"sim.sample_time_s": 0.003}).sim.duration_s == 1.5
+
+
+def test_a_kept_parse_is_handed_out_as_a_new_copy_and_a_changed_file_is_read_anew(tmp_path):
+    from modeshift.scenario.io import parse_toml_bytes
+
+    raw = b'name = "x"\n[vehicle]\nmass_kg = 1500.0\n[provenance]\n"vehicle.mass_kg" = "assumed: a test"\n'
+    first = parse_toml_bytes(raw, "x.toml", "scenario")
+    first["vehicle"]["mass_kg"] = -1.0  # a caller's edit of its copy
+    first["provenance"].clear()
+    again = parse_toml_bytes(raw, "x.toml", "scenario")
+    assert again == tomllib.loads(raw.decode()) and again["vehicle"] is not first["vehicle"]
+    f = tmp_path / "car.toml"
+    f.write_text('extends = "paper-2014"\n[vehicle]\nmass_kg = 1500.0\n', encoding="utf-8")
+    assert load_scenario(f).vehicle.mass_kg == 1500.0
+    f.write_text('extends = "paper-2014"\n[vehicle]\nmass_kg = 1600.0\n', encoding="utf-8")
+    assert load_scenario(f).vehicle.mass_kg == 1600.0
+    assert load_scenario("paper-2014") == load_scenario("paper-2014")

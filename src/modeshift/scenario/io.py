@@ -18,6 +18,7 @@ raises :class:`~modeshift.errors.ScenarioError` with one line.
 
 from __future__ import annotations
 
+import functools
 import os
 import tomllib
 from collections.abc import Iterable, Mapping
@@ -208,11 +209,31 @@ def parse_toml_bytes(raw: bytes, origin: str, what: str) -> dict[str, Any]:
             f"{what}: {origin} is not UTF-8 text (byte 0x{raw[exc.start]:02x} at line {line}, offset {exc.start}); "
             "allowed: a TOML file saved as UTF-8", field=what) from None
     try:
-        return tomllib.loads(text)
+        return _fresh(_parsed(text)) if len(text) <= _KEPT_PARSE_CHARS else tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{what}: {origin} is not valid TOML: {exc}", field=what) from None
     except RecursionError:
         raise ScenarioError(f"{what}: {origin} is not valid TOML here: nested too deeply", field=what) from None
+
+
+_KEPT_PARSE_CHARS = 1 << 20
+"""Texts up to this length keep their parse: a suite or a sweep reads the same scenario file (and its ``extends``
+chain) for every case, and parsing a shipped scenario takes longer than building it."""
+
+
+@functools.lru_cache(maxsize=32)
+def _parsed(text: str) -> dict[str, Any]:
+    """``tomllib.loads(text)``, kept for the next read of the same text (never handed out: see :func:`_fresh`)."""
+    return tomllib.loads(text)
+
+
+def _fresh(value: Any) -> Any:
+    """A copy of a parsed TOML value: new tables and arrays, the immutable leaves shared."""
+    if isinstance(value, dict):
+        return {k: _fresh(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_fresh(v) for v in value]
+    return value
 
 
 def _expect(val: Any, kind: type, key: str, origin: str, allowed: str) -> None:
