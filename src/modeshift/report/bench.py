@@ -34,7 +34,7 @@ import numpy as np  # noqa: E402
 
 from ..bench.runner import CASE_KEYS, LEADERBOARD_KEYS, BenchResult, EntryRun, case_scenario  # noqa: E402
 from ..bench.suite import Case  # noqa: E402
-from ..fileio import make_dir, save_figure, write_text  # noqa: E402
+from ..fileio import make_dir, write_text  # noqa: E402
 from ..jsonio import dump_json  # noqa: E402
 from ..metrics import JERK_LIMITS_M_S3  # noqa: E402
 from .bench_intervals import (  # noqa: E402
@@ -44,6 +44,7 @@ from .bench_intervals import (  # noqa: E402
     ranking_html,
     step_cost_html,
 )
+from .figfiles import save_png_svg  # noqa: E402
 from .html import _CSS, _e, _num, _table, cmd_html  # noqa: E402
 
 __all__ = ["write_bench_outputs", "leaderboard_csv_rows", "Trace", "trace_runs", "PAPER_ENTRY", "WHISKERS"]
@@ -101,12 +102,9 @@ def _colors(n: int) -> list[Any]:
 
 
 def _save(fig: Any, outdir: Path, stem: str) -> tuple[Path, Path]:
-    make_dir(outdir)
-    png, svg = outdir / f"{stem}.png", outdir / f"{stem}.svg"
-    save_figure(fig, png)
-    save_figure(fig, svg)
+    out = save_png_svg(fig, outdir, stem)
     plt.close(fig)
-    return png, svg
+    return out
 
 
 def pareto_figure(result: BenchResult, outdir: Path) -> tuple[Path, Path] | None:

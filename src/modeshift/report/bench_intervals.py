@@ -22,7 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.ticker import FormatStrFormatter, LogLocator  # noqa: E402
 
 from ..bench.runner import BenchResult  # noqa: E402
-from ..fileio import make_dir, save_figure  # noqa: E402
+from .figfiles import save_png_svg  # noqa: E402
 from .html import _e, _num, _table  # noqa: E402
 
 __all__ = ["family_intervals_figure", "intervals_html", "pairs_html", "ranking_html", "step_cost_html"]
@@ -80,10 +80,7 @@ def family_intervals_figure(result: BenchResult, outdir: Path, rc: dict[str, Any
             ax.set_visible(False)
         fig.suptitle(f"{result.suite.version}: {label} over each family's ok cases, with its "
                      f"{100 * st['level']:g} % bootstrap interval")
-        make_dir(outdir)
-        png, svg = outdir / "bench_family_intervals.png", outdir / "bench_family_intervals.svg"
-        save_figure(fig, png)
-        save_figure(fig, svg)
+        png, svg = save_png_svg(fig, outdir, "bench_family_intervals")
         plt.close(fig)
     return png, svg
 
