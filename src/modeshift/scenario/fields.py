@@ -391,8 +391,8 @@ SECTIONS: dict[str, type] = {
 }
 """Sections by name: the scenario's own, and (before ``cycle``) the laws' (:func:`.law_sections.register_section`)."""
 
-def field_specs() -> dict[str, FieldSpec]:
-    """All scenario values by dotted name."""
+def specs_of_sections() -> dict[str, FieldSpec]:
+    """Every value of :data:`SECTIONS` by dotted name, made from the sections' fields (what :data:`SPECS` holds)."""
     out: dict[str, FieldSpec] = {}
     for sec, cls in SECTIONS.items():
         for f in dataclasses.fields(cls):
@@ -401,12 +401,24 @@ def field_specs() -> dict[str, FieldSpec]:
     return out
 
 
+def field_specs() -> dict[str, FieldSpec]:
+    """All scenario values by dotted name: a new dict of :data:`SPECS`' (frozen) specs.
+
+    Examples
+    --------
+    >>> from modeshift.scenario import field_specs
+    >>> field_specs()["vehicle.mass_kg"].unit
+    'kg'
+    """
+    return dict(SPECS)
+
+
 def _defaults() -> dict[str, Any]:
     return {f"{sec}.{f.name}": f.default for sec, cls in SECTIONS.items() for f in dataclasses.fields(cls)
             if f.default is not dataclasses.MISSING}
 
 
-SPECS = field_specs()
+SPECS = specs_of_sections()
 """All scenario values by dotted name (the laws' sections' too, once registered)."""
 
 DEFAULTS: dict[str, Any] = _defaults()

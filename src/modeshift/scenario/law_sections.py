@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from .fields import DEFAULTS, SECTIONS, SPECS, _defaults, field_specs
+from .fields import DEFAULTS, SECTIONS, SPECS, _defaults, specs_of_sections
 
 __all__ = ["LAW_SECTIONS", "register_section"]
 
@@ -56,6 +56,6 @@ def register_section(section: str, fields: type, owner: str) -> None:
     SECTIONS.update(items)
     LAW_SECTIONS[section] = owner
     SPECS.clear()
-    SPECS.update(field_specs())
+    SPECS.update(specs_of_sections())
     DEFAULTS.clear()
     DEFAULTS.update(_defaults())
