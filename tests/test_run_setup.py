@@ -153,3 +153,27 @@ def test_modeshift_run_needs_neither_pandas_nor_scipy_linalg(tmp_path):
     assert out.stdout.strip().splitlines()[-1] == "[]", out.stdout + out.stderr
     r = modeshift.simulate(modeshift.load_scenario("paper-2014"), "paper-mpc")
     assert (tmp_path / "trajectory.csv").read_text() == r.trajectory.to_csv(index=False, float_format="%.10g")
+
+
+def test_the_observers_riccati_solves_run_on_one_blas_thread(monkeypatch):
+    """Each Riccati solve of the disturbance observer runs with its BLAS on one thread, and the libraries are
+    found once, not at each observer (finding them read every loaded library: 1.4-3 ms an observer)."""
+    import scipy.linalg
+    from threadpoolctl import threadpool_info
+
+    from modeshift.control import observer
+    from modeshift.control.model import ControlModel
+
+    seen = []
+    solve = scipy.linalg.solve_discrete_are
+
+    def recording(*args, **kwargs):
+        seen.append({lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"})
+        return solve(*args, **kwargs)
+
+    monkeypatch.setattr(scipy.linalg, "solve_discrete_are", recording)
+    b = ScenarioBatch.from_scenarios([modeshift.load_scenario("realistic")] * 2)
+    first = observer._blas_pools()
+    obs = observer.DisturbanceObserver(b, ControlModel.from_batch(b))
+    assert seen == [{1}, {1}] and observer._blas_pools() is first
+    assert np.isfinite(obs.L).all()

@@ -63,6 +63,9 @@ The estimator's step is C in the simulation (``csrc/control/ms_estimator.c``, ``
 
 from __future__ import annotations
 
+import functools
+from typing import Any
+
 import numpy as np
 
 from ..scenario import ScenarioBatch
@@ -74,6 +77,16 @@ from .mpc import discrete_model
 __all__ = ["DisturbanceObserver", "pack_observer"]
 
 _SPEEDUP, _SLIP = int(Mode.SPEEDUP), int(Mode.SLIP)
+
+
+@functools.lru_cache(maxsize=1)
+def _blas_pools() -> Any:
+    """threadpoolctl's controller of the BLAS libraries loaded (scipy.linalg's among them), found once: finding
+    them reads every library the process has loaded (1.4-3 ms), limiting them afterwards takes 35 us."""
+    import scipy.linalg  # noqa: F401  (its BLAS loaded before the libraries are listed)
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
 
 
 class DisturbanceObserver:
@@ -109,13 +122,12 @@ class DisturbanceObserver:
         r2 = (v["controller.observer_r_rad_s"] ** 2 + v["sensors.noise_std_rad_s"] ** 2
               + v["sensors.resolution_rad_s"] ** 2 / 12.0)
         from scipy.linalg import solve_discrete_are  # imported here: only a strategy with an estimator needs it
-        from threadpoolctl import threadpool_limits
 
         self.L = np.zeros((n, 4, 2))
         # one BLAS thread: on 4 x 4 matrices the threads only wait for each other (a Riccati solve took
         # 6-12 ms with OpenBLAS's threads on a loaded 2-core machine, 0.7-1.5 ms with one), and a batch
         # solves one per scenario
-        with threadpool_limits(limits=1, user_api="blas"):
+        with _blas_pools().limit(limits=1, user_api="blas"):
             for j in range(n):
                 Q = np.diag([qw[j] ** 2, qw[j] ** 2, qd[j] ** 2, qd[j] ** 2])
                 R = r2[j] * np.eye(2)
