@@ -70,14 +70,6 @@ def _scenario_values(scenario: Scenario, sections: tuple[tuple[str, Callable[[An
     return out
 
 
-@functools.lru_cache(maxsize=4)
-def _value_keys(keys: tuple[str, ...]) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """The numeric values and the fixed ones (structural values, choices, switches) among ``keys``, the dotted
-    names of :data:`SPECS`, each in that order."""
-    is_fixed = {k: SPECS[k].structural or SPECS[k].choices is not None or SPECS[k].boolean for k in keys}
-    return tuple(k for k in keys if not is_fixed[k]), tuple(k for k in keys if is_fixed[k])
-
-
 class ScenarioBatch:
     """A batch of scenarios as arrays: one array of shape ``(B,)`` per numeric value.
 
@@ -320,7 +312,7 @@ class ScenarioBatch:
         if n is None:
             n = 1
         flat = base.to_flat()
-        numeric, fixed = _value_keys(tuple(SPECS))
+        numeric, fixed = _key_kinds()
         structural: dict[str, Any] = {key: flat[key] for key in fixed}
         # every numeric value's base in one (values, n) table: its rows are the batch's arrays
         table = np.empty((len(numeric), n))
